@@ -103,14 +103,17 @@ class Evaluation:
 class Elite:
     """The configuration the decision rule picks.
 
-    ``meets_threshold`` is False when no candidate reached the PEB threshold and the elite is
-    simply the lowest-PEB one (flagged).
+    ``meets_threshold`` is True only for a feasible configuration whose average PEB is at
+    most the threshold. When no feasible candidate reaches it, the elite is the lowest-PEB
+    feasible one, flagged; when no candidate is feasible at all, it is the lowest-PEB one of
+    all, with ``feasible`` False (and never meeting the threshold).
     """
 
     index: int
     n_haps: int
     avg_peb_m: float
     meets_threshold: bool
+    feasible: bool = True
 
 
 @dataclass
@@ -120,34 +123,32 @@ class PlacementProblem:
     Parameters
     ----------
     scenario : Scenario
-    n_haps : (int, int)
-        Bounds of the HAPS count (default 1..8).
+    n_haps : (int or None, int or None), optional
+        Bounds ``(n_min, n_max)`` of the HAPS count; None (or a None bound) takes the
+        scenario's (``settings.n_min`` raised to at least 1, ``settings.n_max``; 1..8 by
+        default).
     errors : str or ErrorPreset, optional
         Error model; default the scenario's.
     snapshots : "worst", "all" or sequence of int
         Epochs the objective averages over (default the scenario's worst snapshots).
     threshold_m : float, optional
-        PEB threshold tau of the elite rule (default the scenario's, 18 m).
+        PEB threshold tau of the elite rule (default the scenario's, 18 m); a positive
+        number of metres.
     """
 
     scenario: Scenario
-    n_haps: tuple[int, int] = (1, 8)
+    n_haps: tuple[int | None, int | None] | None = None
     errors: str | ErrorPreset | None = None
     snapshots: str | Sequence[int] = "worst"
     threshold_m: float | None = None
     constraints: ConstraintSet = field(init=False)
 
     def __post_init__(self) -> None:
-        n_min, n_max = (int(x) for x in self.n_haps)
-        if not 1 <= n_min <= n_max:
-            raise InvalidInputError(
-                f"n_haps must be (n_min, n_max) with 1 <= n_min <= n_max, got {self.n_haps}"
-            )
-        self.n_haps = (n_min, n_max)
+        s = self.scenario.settings
+        self.n_haps = _count_bounds(self.n_haps, (max(1, int(s.n_min)), int(s.n_max)))
         if isinstance(self.errors, str) or self.errors is None:
             self.errors = preset(self.errors) if self.errors else self.scenario.errors
-        s = self.scenario.settings
-        self.threshold_m = float(
+        self.threshold_m = _threshold(
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
         self.constraints = ConstraintSet(
@@ -414,14 +415,54 @@ class PlacementProblem:
         peb_m = np.asarray(avg_peb_m, float)
         counts = np.asarray(n_haps, np.int64)
         ok = np.ones(peb_m.size, bool) if feasible is None else np.asarray(feasible, bool)
-        if not ok.any():
-            ok = np.ones(peb_m.size, bool)  # nothing feasible: judge all, flagged below
+        if peb_m.size == 0:
+            raise InvalidInputError("the elite rule needs at least one candidate")
         meets = ok & (peb_m <= self.threshold_m)
-        pool = np.flatnonzero(meets) if meets.any() else np.flatnonzero(ok)
+        pool = np.flatnonzero(meets if meets.any() else ok if ok.any() else np.ones_like(ok))
         key = (
             np.lexsort((peb_m[pool], counts[pool]))
             if meets.any()
             else np.argsort(peb_m[pool], kind="stable")
         )
         i = int(pool[key[0]])
-        return Elite(i, int(counts[i]), float(peb_m[i]), bool(meets.any()))
+        return Elite(i, int(counts[i]), float(peb_m[i]), bool(meets.any()), bool(ok[i]))
+
+
+def _count_bounds(
+    given: tuple[int | None, int | None] | None, default: tuple[int, int]
+) -> tuple[int, int]:
+    """``(n_min, n_max)`` from the given bounds, None bounds taking the default ones."""
+    try:
+        lo, hi = (None, None) if given is None else given
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            f"n_haps must be a pair (n_min, n_max) of HAPS counts, got {given!r}"
+        ) from None
+    bounds = []
+    for value, fallback in zip((lo, hi), default, strict=True):
+        if value is None:
+            value = fallback
+        if isinstance(value, bool) or not isinstance(value, int | np.integer):
+            raise InvalidInputError(
+                f"n_haps must hold whole HAPS counts (n_min, n_max), got {given!r}"
+            )
+        bounds.append(int(value))
+    if not 1 <= bounds[0] <= bounds[1]:
+        raise InvalidInputError(
+            f"the HAPS count bounds must satisfy 1 <= n_min <= n_max, got n_min={bounds[0]}, "
+            f"n_max={bounds[1]}; give n_min <= n_max"
+        )
+    return bounds[0], bounds[1]
+
+
+def _threshold(value: Any) -> float:
+    """The PEB threshold tau as a positive, finite number of metres."""
+    try:
+        tau = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            f"threshold_m must be a positive number of metres, got {value!r}"
+        ) from None
+    if not (np.isfinite(tau) and tau > 0):
+        raise InvalidInputError(f"threshold_m must be a positive number of metres, got {value}")
+    return tau
