@@ -15,7 +15,8 @@ import time
 import numpy as np
 
 from benchmarks._shared_data import shared_data
-from hapsmodel import city, receivers, visibility
+from hapsmodel import receivers, visibility
+from hapsmodel.cities import load_geojson
 
 NYC = "nyc-lower-manhattan-buildings/manhattan-skyline-smoke.geojson"
 
@@ -27,7 +28,7 @@ def main() -> None:
     parser.add_argument("--raster-receivers", type=int, default=20, help="raster subset size")
     args = parser.parse_args()
 
-    nyc = city.load_geojson(
+    nyc = load_geojson(
         shared_data() / NYC,
         "height_roof",
         height_unit="ft",

@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel import city as city_mod
 from hapsmodel import geodesy, orbits, receivers, visibility
 from hapsmodel._version import __version__
+from hapsmodel.cities import City
 from hapsmodel.exceptions import GeometryError
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import CityMeshData, Scenario
@@ -35,25 +35,12 @@ ProgressFn = Callable[[str, int, int], None]
 _MASK_CHUNK = 500
 
 
-def _load_city(spec: BuildSpec) -> city_mod.City:
-    source = spec.city_source()
-    if source == "geojson":
-        return city_mod.load_geojson(
-            spec.buildings,
-            spec.height_field,
-            height_unit=spec.height_unit,
-            base_field=spec.base_field,
-            base_unit=spec.base_unit,
-        )
-    if source == "osm":
-        return city_mod.load_osm(spec.osm)
-    lat_deg, lon_deg = spec.center
-    return city_mod.synthetic_city(
-        spec.synthetic, lat_deg, lon_deg, seed=spec.seed, extent_m=spec.city_extent_m
-    )
+def _load_city(spec: BuildSpec) -> City:
+    """The city of the spec, read by the registered loader of its city source."""
+    return spec.city_loader().load(spec.city_options())
 
 
-def _receiver_bounds(spec: BuildSpec, city: city_mod.City) -> tuple[float, ...] | None:
+def _receiver_bounds(spec: BuildSpec, city: City) -> tuple[float, ...] | None:
     if spec.receiver_extent_m is None:
         return None
     if spec.center is None:
@@ -65,7 +52,7 @@ def _receiver_bounds(spec: BuildSpec, city: city_mod.City) -> tuple[float, ...] 
     return (east - half, north - half, east + half, north + half)
 
 
-def _place_receivers(spec: BuildSpec, city: city_mod.City) -> tuple[NDArray, dict[str, Any]]:
+def _place_receivers(spec: BuildSpec, city: City) -> tuple[NDArray, dict[str, Any]]:
     info: dict[str, Any] = {"receiver_source": spec.receivers}
     if spec.receivers == "grid":
         enu = receivers.grid_receivers(

@@ -28,7 +28,7 @@ import shapely.ops
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from hapsmodel.city import City
+from hapsmodel.cities import City
 from hapsmodel.exceptions import DataFileError, GeometryError, InvalidInputError
 from hapsmodel.geodesy import ecef_to_enu, ecef_to_lla, enu_to_ecef, lla_to_ecef
 

@@ -13,13 +13,13 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from hapsmodel.cities import CityLoader, CityOptions, city_loaders
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Settings
 
 __all__ = ["BuildSpec", "load_spec"]
 
-_CITY_SOURCES = ("geojson", "osm", "synthetic")
 _RECEIVER_SOURCES = ("grid", "osm", "sites")
 _PATH_FIELDS = ("buildings", "osm", "sites", "tle")
 
@@ -98,30 +98,36 @@ class BuildSpec:
     errors: str = "baseline"
     settings: Settings = field(default_factory=Settings)
 
-    def city_source(self) -> str:
-        """Which city source the spec names (exactly one must be given)."""
-        given = [
-            k
-            for k, v in zip(_CITY_SOURCES, (self.buildings, self.osm, self.synthetic), strict=True)
-            if v
-        ]
+    def city_loader(self) -> CityLoader:
+        """The registered city loader whose source the spec names (exactly one must be given).
+
+        Raises
+        ------
+        InvalidInputError
+            If the spec names no city source, or more than one.
+        """
+        loaders = city_loaders()
+        given = [loader for loader in loaders if getattr(self, loader.spec_field)]
         if len(given) != 1:
-            raise InvalidInputError(
-                "give exactly one city source: --buildings FILE.geojson, --osm FILE.osm.pbf or "
-                f"--synthetic PRESET (got {', '.join(given) or 'none'})"
-            )
+            options = _either([loader.option for loader in loaders])
+            names = ", ".join(loader.name for loader in given) or "none"
+            raise InvalidInputError(f"give exactly one city source: {options} (got {names})")
         return given[0]
+
+    def city_options(self) -> CityOptions:
+        """The ``[city]`` values the city loader reads, by field name."""
+        return {name: getattr(self, name) for name in _SECTIONS["city"].values()}
 
     def validate(self) -> BuildSpec:
         """Check options that do not need any file; returns self."""
-        source = self.city_source()
+        city_loader = self.city_loader()
         if self.center is not None and not -90.0 <= self.center[0] <= 90.0:
             raise InvalidInputError(
                 f"center latitude {self.center[0]} is outside [-90, 90]; pass --center LAT,LON "
                 "with latitude first, in degrees"
             )
-        if source == "synthetic" and self.center is None:
-            raise InvalidInputError("a synthetic city needs --center LAT,LON")
+        if city_loader.needs_center and self.center is None:
+            raise InvalidInputError(f"a {city_loader.name} city needs --center LAT,LON")
         if self.receivers not in _RECEIVER_SOURCES:
             raise InvalidInputError(
                 f"unknown receiver source {self.receivers!r}; choose one of "
@@ -148,6 +154,11 @@ class BuildSpec:
     def with_options(self, **options: Any) -> BuildSpec:
         """A copy with the given (non-None) options replacing the spec's values."""
         return replace(self, **{k: v for k, v in options.items() if v is not None})
+
+
+def _either(words: list[str]) -> str:
+    """``"a, b or c"`` from ``["a", "b", "c"]``."""
+    return f"{', '.join(words[:-1])} or {words[-1]}" if len(words) > 1 else words[0]
 
 
 def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:

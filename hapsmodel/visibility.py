@@ -209,7 +209,7 @@ def skyline_masks(
     Parameters
     ----------
     mesh : CityMeshData
-        City of vertical prisms reaching below street level (as built by ``hapsmodel.city``).
+        City of vertical prisms reaching below street level (as built by ``hapsmodel.cities``).
     receivers_enu_m : array_like, shape (N, 3)
         Receiver antenna positions in the mesh's ENU frame, outside every building.
     sub_azimuths : int

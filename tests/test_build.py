@@ -9,7 +9,8 @@ import numpy as np
 import pyproj
 import pytest
 
-from hapsmodel import build, geodesy, peb, visibility
+from hapsmodel import build, geodesy, peb, receivers, visibility
+from hapsmodel.cities import load_geojson
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Scenario
 from hapsmodel.spec import load_spec
@@ -148,9 +149,7 @@ def test_shibuya_receivers_are_the_45_surveyed_sites(shared_data: Path) -> None:
 
 
 def test_embree_masks_equal_the_raster_on_50_manhattan_receivers(shared_data: Path) -> None:
-    from hapsmodel import city, receivers
-
-    nyc = city.load_geojson(
+    nyc = load_geojson(
         shared_data / "nyc-lower-manhattan-buildings" / "manhattan-skyline-smoke.geojson",
         "height_roof",
         height_unit="ft",

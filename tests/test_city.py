@@ -1,8 +1,9 @@
-"""City loading (GeoJSON, OSM, synthetic) and the extruded mesh."""
+"""City loading (GeoJSON, OSM, synthetic), the loader registry and the extruded mesh."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -12,17 +13,20 @@ import shapely
 import trimesh
 from shapely.geometry import LineString, Polygon, box, shape
 
-from hapsmodel.city import (
+from hapsmodel.cities import (
     SYNTHETIC_PRESETS,
     City,
+    city_loaders,
     load_geojson,
     load_osm,
     parse_osm_height,
     synthetic_city,
     synthetic_preset,
 )
+from hapsmodel.cities.registry import register_city_loader
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.geodesy import ecef_to_enu, lla_to_ecef
+from hapsmodel.spec import BuildSpec
 
 NYC = "nyc-lower-manhattan-buildings/manhattan-skyline-smoke.geojson"
 SHIBUYA = "tokyo-shibuya-plateau/shibuya_buildings.geojson"
@@ -532,3 +536,49 @@ def test_synthetic_streets_are_grid_centre_lines() -> None:
     horizontal = [s for s in city.streets if np.ptp(np.asarray(s.coords)[:, 1]) == 0.0]
     assert len(vertical) + len(horizontal) == len(city.streets)
     assert all(len(s.coords) == len(horizontal) for s in vertical)  # a vertex at every crossing
+
+
+# ------------------------------------------------------------------------------- loader registry
+
+
+def test_every_loader_is_registered_for_a_city_key_of_the_spec() -> None:
+    loaders = city_loaders()
+    assert [loader.name for loader in loaders] == ["geojson", "osm", "synthetic"]
+    assert [loader.spec_field for loader in loaders] == ["buildings", "osm", "synthetic"]
+    assert {loader.spec_field for loader in loaders} <= set(BuildSpec().city_options())
+    assert [loader.name for loader in loaders if loader.needs_center] == ["synthetic"]
+
+
+def test_a_clashing_loader_is_refused() -> None:
+    geojson = city_loaders()[0]
+    with pytest.raises(ValueError, match="clashes with the registered loader 'geojson'"):
+        register_city_loader(replace(geojson, name="other"))  # same spec field
+    with pytest.raises(ValueError, match="clashes"):
+        register_city_loader(replace(geojson, spec_field="other"))  # same name
+    assert city_loaders()[0] is geojson and len(city_loaders()) == 3
+
+
+def test_the_spec_picks_the_loader_of_the_one_source_it_names() -> None:
+    spec = BuildSpec(synthetic="calgary_like", center=(51.0447, -114.0719), seed=2)
+    loader = spec.city_loader()
+    assert loader.name == "synthetic"
+    city = loader.load(spec.city_options())
+    direct = synthetic_city("calgary_like", 51.0447, -114.0719, seed=2)
+    np.testing.assert_array_equal(city.height_m, direct.height_m)
+    with pytest.raises(InvalidInputError, match=r"--osm FILE.osm.pbf or --synthetic PRESET \(got"):
+        BuildSpec(osm="a.osm", synthetic="calgary_like").city_loader()
+
+
+def test_loading_through_the_registry_equals_the_direct_call(shared_data: Path) -> None:
+    path = shared_data / NYC
+    options = BuildSpec(
+        buildings=str(path),
+        height_field="height_roof",
+        height_unit="ft",
+        base_field="ground_elevation",
+        base_unit="ft",
+    ).city_options()
+    via_registry = city_loaders()[0].load(options)
+    direct = load_geojson(path, "height_roof", "ft", "ground_elevation", "ft")
+    np.testing.assert_array_equal(via_registry.mesh().vertices_enu_m, direct.mesh().vertices_enu_m)
+    assert via_registry.report() == direct.report()

@@ -10,7 +10,7 @@ import shapely
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon, box
 
-from hapsmodel.city import City, load_geojson, load_osm, synthetic_city
+from hapsmodel.cities import City, load_geojson, load_osm, synthetic_city
 from hapsmodel.exceptions import DataFileError, GeometryError, InvalidInputError
 from hapsmodel.geodesy import WGS84_A_M
 from hapsmodel.receivers import (

@@ -15,7 +15,7 @@ FLOOR_M = -1.0
 
 
 def _mesh(polygons: list[shapely.Polygon], tops_m: list[float]) -> CityMeshData:
-    """Prisms from FLOOR_M up to each top, built directly with trimesh (independent of city.py)."""
+    """Prisms from FLOOR_M up to each top, built directly with trimesh (not hapsmodel.cities)."""
     parts, owner = [], []
     for b, (poly, top) in enumerate(zip(polygons, tops_m, strict=True)):
         prism = trimesh.creation.extrude_polygon(poly, top - FLOOR_M)

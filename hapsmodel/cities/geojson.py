@@ -1,4 +1,9 @@
-"""Load a city from a GeoJSON FeatureCollection of footprints with a height property."""
+"""Load a city from a GeoJSON FeatureCollection of footprints with a height property.
+
+Registered as the ``geojson`` city source: the ``buildings`` key of a spec's ``[city]``
+section (``--buildings FILE.geojson``), read with its ``height_field``, ``height_unit``,
+``base_field`` and ``base_unit``.
+"""
 
 from __future__ import annotations
 
@@ -16,24 +21,21 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 from shapely.geometry import shape
 
-from hapsmodel.city import (
-    _IDW_NEIGHBOURS,
-    _SENTINEL,
-    _UNIT_TO_M,
-    City,
-    _check_lonlat,
-    _check_origin,
-    _counts,
-    _default_origin,
-    _idw,
-    _parse_number,
-    _to_enu_polygons,
+from hapsmodel.cities.core import IDW_NEIGHBOURS, City, idw
+from hapsmodel.cities.features import parse_number, sorted_counts
+from hapsmodel.cities.frame import (
+    check_lonlat_bounds,
+    check_origin,
+    default_origin,
+    enu_polygons,
 )
+from hapsmodel.cities.registry import CityLoader, CityOptions, register_city_loader
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 
-# ---------------------------------------------------------------------------------------------
-# GeoJSON
-# ---------------------------------------------------------------------------------------------
+__all__ = ["load_geojson"]
+
+_UNIT_TO_M = {"m": 1.0, "ft": 0.3048}
+_SENTINEL = -9999.0  # the "unknown height" value of NYC and PLATEAU exports
 
 
 @dataclass
@@ -109,7 +111,7 @@ def _height_or_reason(props: dict[str, Any], name: str, scale: float, min_m: flo
     """The height in metres, or the reason (str) why the feature is skipped."""
     if props.get(name) is None:
         return "missing height"
-    raw = _parse_number(props[name])
+    raw = parse_number(props[name])
     if raw is None:
         return "non-numeric height"
     if raw == _SENTINEL:
@@ -153,7 +155,7 @@ def _parse_features(
         if isinstance(geometry, str):
             skipped[geometry] += 1
             continue
-        base = _parse_number(props.get(base_field)) if base_field else 0.0
+        base = parse_number(props.get(base_field)) if base_field else 0.0
         base_m = base * base_scale if base is not None else math.nan
         kept.append(_Feature(geometry, height, base_m))
     return kept
@@ -170,17 +172,17 @@ def _fill_missing_bases(
         notes["base unknown (set to 0)"] += int(unknown.sum())
         return np.zeros_like(base_m)
     tree = cKDTree(centroids_m[~unknown])
-    k = min(_IDW_NEIGHBOURS, int((~unknown).sum()))
+    k = min(IDW_NEIGHBOURS, int((~unknown).sum()))
     dist_m, index = tree.query(centroids_m[unknown], k=k)
     dist_m, index = dist_m.reshape(-1, k), index.reshape(-1, k)
     filled = base_m.copy()
-    filled[unknown] = _idw(dist_m, base_m[~unknown][index])
+    filled[unknown] = idw(dist_m, base_m[~unknown][index])
     notes["base interpolated (missing or non-numeric)"] += int(unknown.sum())
     return filled
 
 
 def _no_buildings_error(path: Path, n_features: int, skipped: Counter[str]) -> DataFileError:
-    reasons = ", ".join(f"{n} {why}" for why, n in _counts(skipped).items())
+    reasons = ", ".join(f"{n} {why}" for why, n in sorted_counts(skipped).items())
     return DataFileError(
         f"no buildings left in {path}: all {n_features} features were skipped ({reasons}); "
         "check height_field, height_unit and min_height_m"
@@ -261,14 +263,14 @@ def _city_from_features(
 ) -> City:
     notes: Counter[str] = Counter()
     lonlat_bounds = shapely.total_bounds(np.asarray([f.geometry for f in kept], dtype=object))
-    _check_lonlat(lonlat_bounds, path)
+    check_lonlat_bounds(lonlat_bounds, path)
     base_abs_m = np.array([f.base_m for f in kept])
     if origin_lla is None:
         known = base_abs_m[~np.isnan(base_abs_m)]
         alt_m = float(known.min()) if has_base and known.size else 0.0
-        origin_lla = _default_origin(lonlat_bounds, alt_m)
-    origin = _check_origin(origin_lla)
-    parts = _to_enu_polygons([f.geometry for f in kept], origin, notes)
+        origin_lla = default_origin(lonlat_bounds, alt_m)
+    origin = check_origin(origin_lla)
+    parts = enu_polygons([f.geometry for f in kept], origin, notes)
     centroids_m = np.array(
         [p[0].centroid.coords[0] if p else (0.0, 0.0) for p in parts], dtype=float
     )
@@ -289,6 +291,28 @@ def _city_from_features(
         np.array(height_m),
         (),
         path.name,
-        _counts(skipped),
-        _counts(notes),
+        sorted_counts(skipped),
+        sorted_counts(notes),
     )
+
+
+def _load_spec_options(options: CityOptions) -> City:
+    """:func:`load_geojson` of the spec's ``buildings`` file with its height and base keys."""
+    return load_geojson(
+        options["buildings"],
+        options["height_field"],
+        height_unit=options["height_unit"],
+        base_field=options["base_field"],
+        base_unit=options["base_unit"],
+    )
+
+
+register_city_loader(
+    CityLoader(
+        name="geojson",
+        description="GeoJSON footprints with a height property",
+        spec_field="buildings",
+        option="--buildings FILE.geojson",
+        load=_load_spec_options,
+    )
+)

@@ -1,17 +1,9 @@
 """The 3D city: building footprints and heights, turned into one triangle mesh in a local ENU frame.
 
 A :class:`City` holds footprints (shapely polygons in east/north metres of a local ENU frame),
-the ground elevation and height of every building, and optionally the street centre lines. It
-comes from one of three loaders:
-
-* :func:`load_geojson` (:mod:`hapsmodel.city_geojson`) - a GeoJSON FeatureCollection of
-  (Multi)Polygons with a height property (NYC building footprints, PLATEAU LOD1 exports, ...);
-* :func:`load_osm` (:mod:`hapsmodel.city_osm`) - an OpenStreetMap ``.osm`` / ``.osm.pbf``
-  extract (buildings and highways);
-* :func:`synthetic_city` (:mod:`hapsmodel.city_synthetic`) - a seeded downtown grid from a
-  :class:`SyntheticPreset`.
-
-All three are re-exported here.
+the ground elevation and height of every building, and optionally the street centre lines.
+The loaders that make one are registered in :mod:`hapsmodel.cities` (see
+:mod:`hapsmodel.cities.registry`); this module knows none of them.
 
 :meth:`City.mesh` extrudes every footprint into a prism. All prisms go down to one common floor
 ``min(base_m) - 1 m`` so that, on sloping ground, no building floats above a street receiver: a
@@ -29,12 +21,8 @@ differences of heights within the city.
 
 from __future__ import annotations
 
-import math
-from collections import Counter
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,33 +32,17 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 from shapely.geometry import LineString, Polygon
 
-from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.geodesy import ecef_to_enu, lla_to_ecef
+from hapsmodel.cities.frame import check_origin
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.scenario import CityMeshData
 
-__all__ = [
-    "SYNTHETIC_PRESETS",
-    "City",
-    "SyntheticPreset",
-    "load_geojson",
-    "load_osm",
-    "parse_osm_height",
-    "synthetic_city",
-    "synthetic_preset",
-]
+__all__ = ["FLOOR_DEPTH_M", "IDW_NEIGHBOURS", "City", "idw"]
 
 FLOOR_DEPTH_M = 1.0
 """How far below the lowest building base the common floor of all prisms lies (metres)."""
 
-_UNIT_TO_M = {"m": 1.0, "ft": 0.3048}
-_IDW_NEIGHBOURS = 8
-_MIN_AREA_M2 = 0.01
-_SENTINEL = -9999.0
-
-
-# ---------------------------------------------------------------------------------------------
-# The City
-# ---------------------------------------------------------------------------------------------
+IDW_NEIGHBOURS = 8
+"""How many nearest known bases an inverse-distance interpolation of the ground uses."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +79,7 @@ class City:
     notes: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        origin = _check_origin(self.origin_lla)
+        origin = check_origin(self.origin_lla)
         base_m = _readonly(self.base_m)
         height_m = _readonly(self.height_m)
         n_buildings = len(self.footprints)
@@ -208,10 +180,10 @@ class City:
         if not np.any(self.base_m):
             return np.zeros(east_m.shape)
         points = np.stack([east_m.ravel(), north_m.ravel()], axis=-1)
-        k = min(_IDW_NEIGHBOURS, self.n_buildings)
+        k = min(IDW_NEIGHBOURS, self.n_buildings)
         dist_m, index = self._centroid_tree.query(points, k=k)
         dist_m, index = dist_m.reshape(len(points), k), index.reshape(len(points), k)
-        return _idw(dist_m, self.base_m[index]).reshape(east_m.shape)
+        return idw(dist_m, self.base_m[index]).reshape(east_m.shape)
 
     def union(self) -> Any:
         """The union of all footprints (a shapely geometry, cached and prepared)."""
@@ -245,8 +217,21 @@ class City:
         return cKDTree(centroids)
 
 
-def _idw(dist_m: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Inverse-distance (power 2) weighting along axis 1; a zero distance takes that value."""
+def idw(dist_m: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Inverse-distance (power 2) weighting along axis 1; a zero distance takes that value.
+
+    Parameters
+    ----------
+    dist_m : ndarray (N, k)
+        Distances from each of N points to its k nearest known points, ascending, metres.
+    values : ndarray (N, k)
+        The known values at those k points.
+
+    Returns
+    -------
+    ndarray (N,)
+        The interpolated value at each point.
+    """
     weight = 1.0 / np.maximum(dist_m, 1e-12) ** 2
     result = np.sum(weight * values, axis=1) / np.sum(weight, axis=1)
     exact = dist_m[:, 0] < 1e-9
@@ -265,94 +250,3 @@ def _readonly(values: ArrayLike) -> NDArray[np.float64]:
     array = np.array(values, dtype=np.float64)
     array.setflags(write=False)
     return array
-
-
-def _check_origin(origin_lla: Any) -> tuple[float, float, float]:
-    try:
-        lat_deg, lon_deg, alt_m = (float(v) for v in origin_lla)
-    except (TypeError, ValueError):
-        raise InvalidInputError(
-            f"origin_lla must be three numbers (lat_deg, lon_deg, alt_m), got {origin_lla!r}"
-        ) from None
-    if not (abs(lat_deg) <= 90.0 and abs(lon_deg) <= 180.0 and math.isfinite(alt_m)):
-        raise InvalidInputError(
-            f"origin_lla {origin_lla!r} is out of range; give latitude in [-90, 90] first, "
-            "then longitude in [-180, 180] (degrees), then altitude in metres"
-        )
-    return lat_deg, lon_deg, alt_m
-
-
-def _lonlat_to_en(
-    lonlat_deg: NDArray[np.float64], origin_lla: tuple[float, float, float]
-) -> NDArray[np.float64]:
-    """(N, 2) lon/lat degrees to (N, 2) east/north metres, exact via ECEF at the origin alt."""
-    if not len(lonlat_deg):
-        return np.zeros((0, 2))
-    alt_m = np.full(len(lonlat_deg), origin_lla[2])
-    ecef_m = lla_to_ecef(lonlat_deg[:, 1], lonlat_deg[:, 0], alt_m)
-    return ecef_to_enu(ecef_m, origin_lla)[:, :2]
-
-
-def _default_origin(lonlat_bounds: Sequence[float], alt_m: float) -> tuple[float, float, float]:
-    min_lon, min_lat, max_lon, max_lat = lonlat_bounds
-    return 0.5 * (min_lat + max_lat), 0.5 * (min_lon + max_lon), float(alt_m)
-
-
-def _polygon_parts(geometry: Any) -> list[Polygon]:
-    """The polygons of a (possibly collection) geometry, dropping lines and points."""
-    if isinstance(geometry, Polygon):
-        return [geometry] if not geometry.is_empty else []
-    return [part for sub in getattr(geometry, "geoms", ()) for part in _polygon_parts(sub)]
-
-
-def _to_enu_polygons(
-    geometries: Sequence[Any], origin_lla: tuple[float, float, float], notes: Counter[str]
-) -> list[list[Polygon]]:
-    """Lon/lat geometries to lists of valid ENU polygons (repairing invalid ones)."""
-    enu = shapely.transform(
-        np.asarray(geometries, dtype=object), lambda c: _lonlat_to_en(c, origin_lla)
-    )
-    result = []
-    for geometry in enu:
-        if not geometry.is_valid:
-            geometry = shapely.make_valid(geometry)
-            notes["repaired invalid geometry"] += 1
-        result.append([p for p in _polygon_parts(geometry) if p.area >= _MIN_AREA_M2])
-    return result
-
-
-def _check_lonlat(bounds: Sequence[float], path: Path) -> None:
-    min_lon, min_lat, max_lon, max_lat = bounds
-    if not (-180.0 <= min_lon <= max_lon <= 180.0 and -90.0 <= min_lat <= max_lat <= 90.0):
-        raise DataFileError(
-            f"{path}: coordinates span lon {min_lon:.6g}..{max_lon:.6g}, lat {min_lat:.6g}.."
-            f"{max_lat:.6g}, which are not WGS-84 degrees; reproject the file to EPSG:4326 "
-            "(lon/lat) first"
-        )
-
-
-def _counts(counter: Counter[str]) -> dict[str, int]:
-    return dict(sorted(counter.items(), key=lambda item: (-item[1], item[0])))
-
-
-def _parse_number(value: Any) -> float | None:
-    """A finite float from a number or numeric string, else None."""
-    if isinstance(value, bool) or value is None:
-        return None
-    try:
-        number = float(value.strip() if isinstance(value, str) else value)
-    except (TypeError, ValueError):
-        return None
-    return number if math.isfinite(number) else None
-
-
-# The loaders live in their own modules; they are re-exported here (imported last because
-# they build on the City above).
-from hapsmodel.city_geojson import load_geojson  # noqa: E402
-from hapsmodel.city_osm import load_osm, parse_osm_height  # noqa: E402
-from hapsmodel.city_synthetic import (  # noqa: E402
-    SYNTHETIC_PRESETS,
-    SyntheticPreset,
-    synthetic_city,
-    synthetic_preset,
-)

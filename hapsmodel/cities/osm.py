@@ -1,4 +1,8 @@
-"""Load a city from an OpenStreetMap ``.osm`` / ``.osm.pbf`` extract (pyosmium)."""
+"""Load a city from an OpenStreetMap ``.osm`` / ``.osm.pbf`` extract (pyosmium).
+
+Registered as the ``osm`` city source: the ``osm`` key of a spec's ``[city]`` section
+(``--osm FILE.osm.pbf``).
+"""
 
 from __future__ import annotations
 
@@ -14,21 +18,19 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import LineString, Polygon
 
-from hapsmodel.city import (
-    City,
-    _check_lonlat,
-    _check_origin,
-    _counts,
-    _default_origin,
-    _lonlat_to_en,
-    _parse_number,
-    _to_enu_polygons,
+from hapsmodel.cities.core import City
+from hapsmodel.cities.features import parse_number, sorted_counts
+from hapsmodel.cities.frame import (
+    check_lonlat_bounds,
+    check_origin,
+    default_origin,
+    enu_polygons,
+    lonlat_to_en,
 )
+from hapsmodel.cities.registry import CityLoader, CityOptions, register_city_loader
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 
-# ---------------------------------------------------------------------------------------------
-# OpenStreetMap
-# ---------------------------------------------------------------------------------------------
+__all__ = ["load_osm", "parse_osm_height"]
 
 _HEIGHT_RE = re.compile(
     r"^\s*(?P<value>[0-9]+(?:[.,][0-9]+)?)\s*(?P<unit>m|meters?|metres?|ft|feet|foot|')?\s*$",
@@ -64,7 +66,7 @@ def _osm_height(
         if height_m is not None:
             return height_m, "height from height tag"
         note = " (height tag unparsable)"
-    levels = _parse_number(tags.get("building:levels"))
+    levels = parse_number(tags.get("building:levels"))
     if levels is not None and levels > 0.0:
         return levels * storey_height_m, "height from building:levels" + note
     return default_height_m, "height from default" + note
@@ -224,16 +226,16 @@ def load_osm(
 def _city_from_osm(scan: _OsmScan, path: Path, origin_lla: Sequence[float] | None) -> City:
     geometries = np.asarray(scan.polygons, dtype=object)
     lonlat_bounds = shapely.total_bounds(geometries)
-    _check_lonlat(lonlat_bounds, path)
-    origin = _check_origin(origin_lla or _default_origin(lonlat_bounds, 0.0))
-    parts = _to_enu_polygons(scan.polygons, origin, scan.notes)
+    check_lonlat_bounds(lonlat_bounds, path)
+    origin = check_origin(origin_lla or default_origin(lonlat_bounds, 0.0))
+    parts = enu_polygons(scan.polygons, origin, scan.notes)
     footprints, height_m = [], []
     for polygons, height in zip(parts, scan.heights_m, strict=True):
         if not polygons:
             scan.skipped["invalid or degenerate geometry"] += 1
         footprints.extend(polygons)
         height_m.extend([height] * len(polygons))
-    streets = tuple(LineString(_lonlat_to_en(run, origin)) for run in scan.streets)
+    streets = tuple(LineString(lonlat_to_en(run, origin)) for run in scan.streets)
     return City(
         origin,
         tuple(footprints),
@@ -241,6 +243,22 @@ def _city_from_osm(scan: _OsmScan, path: Path, origin_lla: Sequence[float] | Non
         np.array(height_m),
         streets,
         path.name,
-        _counts(scan.skipped),
-        _counts(scan.notes),
+        sorted_counts(scan.skipped),
+        sorted_counts(scan.notes),
     )
+
+
+def _load_spec_options(options: CityOptions) -> City:
+    """:func:`load_osm` of the spec's ``osm`` extract (default storey and building heights)."""
+    return load_osm(options["osm"])
+
+
+register_city_loader(
+    CityLoader(
+        name="osm",
+        description="OpenStreetMap buildings and streets",
+        spec_field="osm",
+        option="--osm FILE.osm.pbf",
+        load=_load_spec_options,
+    )
+)

@@ -1,4 +1,8 @@
-"""Seeded synthetic downtown grids (``manhattan_like``, ``lujiazui_like``, ``calgary_like``)."""
+"""Seeded synthetic downtown grids (``manhattan_like``, ``lujiazui_like``, ``calgary_like``).
+
+Registered as the ``synthetic`` city source: the ``synthetic`` key of a spec's ``[city]``
+section (``--synthetic PRESET``), placed at its ``center`` with its ``seed`` and ``extent_m``.
+"""
 
 from __future__ import annotations
 
@@ -11,15 +15,12 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import LineString, Polygon
 
-from hapsmodel.city import (
-    City,
-    _check_origin,
-)
+from hapsmodel.cities.core import City
+from hapsmodel.cities.frame import check_origin
+from hapsmodel.cities.registry import CityLoader, CityOptions, register_city_loader
 from hapsmodel.exceptions import InvalidInputError
 
-# ---------------------------------------------------------------------------------------------
-# Synthetic downtown grids
-# ---------------------------------------------------------------------------------------------
+__all__ = ["SYNTHETIC_PRESETS", "SyntheticPreset", "synthetic_city", "synthetic_preset"]
 
 
 @dataclass(frozen=True)
@@ -207,7 +208,7 @@ def synthetic_city(
         Footprints, heights (bases 0) and the street centre lines.
     """
     spec = synthetic_preset(preset)
-    origin = _check_origin((center_lat_deg, center_lon_deg, 0.0))
+    origin = check_origin((center_lat_deg, center_lon_deg, 0.0))
     extent_m = spec.extent_m if extent_m is None else float(extent_m)
     minimum_m = max(spec.block_east_m, spec.block_north_m) + 2.0 * max(
         spec.avenue_width_m[1], spec.street_width_m[1]
@@ -244,3 +245,27 @@ def synthetic_city(
         streets,
         f"synthetic:{preset}",
     )
+
+
+def _load_spec_options(options: CityOptions) -> City:
+    """:func:`synthetic_city` of the spec's preset at its ``center``, ``seed`` and extent."""
+    lat_deg, lon_deg = options["center"]
+    return synthetic_city(
+        options["synthetic"],
+        lat_deg,
+        lon_deg,
+        seed=options["seed"],
+        extent_m=options["city_extent_m"],
+    )
+
+
+register_city_loader(
+    CityLoader(
+        name="synthetic",
+        description="seeded synthetic downtown grid",
+        spec_field="synthetic",
+        option="--synthetic PRESET",
+        load=_load_spec_options,
+        needs_center=True,
+    )
+)
