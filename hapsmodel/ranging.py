@@ -18,19 +18,17 @@ Localization in Urban Areas" (satellite and HAPS, LOS and NLOS).
 
 from __future__ import annotations
 
-import itertools
 import math
-import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import integrate, special
+from scipy import special
 
 from hapsmodel.exceptions import ErrorModelError, InvalidInputError
+from hapsmodel.mixture_fisher import mixture_fisher_information
 
 __all__ = [
     "PRESET_NAMES",
@@ -43,10 +41,6 @@ __all__ = [
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 _WEIGHT_SUM_TOL = 1e-6
-_BREAKPOINT_STDS = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 40.0)
-_QUAD_EPSREL = 1e-11
-_QUAD_LIMIT = 200
-_ACCEPTED_REL_ERROR = 1e-8
 
 
 def _finite_float(value: Any, what: str) -> float:
@@ -246,82 +240,15 @@ class GaussianMixtureError:
         """Fisher information for a location parameter, J = int p'(x)^2 / p(x) dx, in 1/m^2.
 
         Integrated numerically with a relative accuracy better than 1e-8 (typically 1e-11)
-        and cached per set of parameters; see :func:`_mixture_fisher_information`.
+        and cached per set of parameters; see
+        :func:`hapsmodel.mixture_fisher.mixture_fisher_information`.
 
         Raises
         ------
         ErrorModelError
             If the quadrature cannot reach that accuracy (not seen for realistic mixtures).
         """
-        return _mixture_fisher_information(self.means_m, self.stds_m, self.weights)
-
-
-def _fisher_integrand(
-    means: NDArray[np.float64], stds: NDArray[np.float64], weights: NDArray[np.float64]
-) -> Callable[[float], float]:
-    """Scalar ``x -> p(x) s(x)^2``, with p and the score s formed from scaled components."""
-    log_norm = np.log(weights) - np.log(stds) - _HALF_LOG_2PI
-    inv_var = stds**-2
-
-    def integrand(x: float) -> float:
-        d = x - means
-        log_comp = log_norm - 0.5 * d * d * inv_var
-        top = log_comp.max()
-        scaled = np.exp(log_comp - top)
-        total = scaled.sum()
-        score = -(scaled @ (d * inv_var)) / total
-        return float(math.exp(top) * total * score * score)
-
-    return integrand
-
-
-def _breakpoints(means: NDArray[np.float64], stds: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Sorted unique ``mu_k +- n std_k`` for n in ``_BREAKPOINT_STDS``."""
-    multiples = np.array(_BREAKPOINT_STDS)
-    offsets = np.concatenate([-multiples[:0:-1], multiples])
-    return np.unique((means[:, None] + stds[:, None] * offsets).ravel())
-
-
-@lru_cache(maxsize=512)
-def _mixture_fisher_information(
-    means_m: tuple[float, ...], stds_m: tuple[float, ...], weights: tuple[float, ...]
-) -> float:
-    """Fisher information of a validated mixture by piecewise adaptive quadrature.
-
-    Components of zero weight are dropped. The line is cut at every ``mu_k +- n std_k``,
-    n in {0, 1, 2, 4, 8, 16, 32, 40}, so that every segment is smooth on its own length
-    whatever the ratio of the widths, and each segment is integrated with ``quad``
-    (``epsrel=1e-11``; ``epsabs`` a 1e-13 share of the lower bound ``1 / variance``, so the
-    segments stopped by ``epsabs`` add at most 1e-13 relative error in total).
-
-    Outside the outermost cut points, ``|x - mu_k| >= 40 std_k`` for every k. By Jensen,
-    ``p s^2 <= sum_k w_k N_k(x) ((x - mu_k) / std_k^2)^2``, whose integral beyond 40 std on
-    both sides is ``sum_k w_k / std_k^2 * 2 * (40 phi(40) + Q(40)) < 1e-345 * sum_k w_k /
-    std_k^2``. Relative to J (>= 1 / variance) this is below 1e-345 * variance * sum w/std^2,
-    i.e. negligible unless the spread of the means exceeds ~1e150 smallest stds.
-    """
-    w = np.array(weights)
-    keep = w > 0.0
-    means, stds, w = np.array(means_m)[keep], np.array(stds_m)[keep], w[keep] / w.sum()
-    variance = float(w @ (stds**2 + (means - w @ means) ** 2))
-    cuts = _breakpoints(means, stds)
-    epsabs = 1e-13 / variance / (len(cuts) - 1)
-    integrand = _fisher_integrand(means, stds, w)
-    total, abserr = 0.0, 0.0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", integrate.IntegrationWarning)
-        for lo, hi in itertools.pairwise(cuts):
-            value, err = integrate.quad(
-                integrand, lo, hi, epsabs=epsabs, epsrel=_QUAD_EPSREL, limit=_QUAD_LIMIT
-            )
-            total, abserr = total + value, abserr + err
-    if not abserr <= _ACCEPTED_REL_ERROR * total:
-        raise ErrorModelError(
-            f"Fisher information of the mixture means_m={list(means_m)}, stds_m={list(stds_m)}, "
-            f"weights={list(weights)} could only be integrated to +-{abserr:.3g} of {total:.6g}; "
-            "check for extreme ratios of the component widths"
-        )
-    return total
+        return mixture_fisher_information(self.means_m, self.stds_m, self.weights)
 
 
 _FIELDS = ("sat_los", "sat_nlos", "haps_los", "haps_nlos")

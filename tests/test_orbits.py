@@ -1,4 +1,4 @@
-"""Orbits: epoch grids, TLE parsing and SGP4 positions (vs raw sgp4), the nominal GPS slots.
+"""Orbits: epoch grids, TLE parsing (``hapsmodel.tle``), SGP4 positions (vs raw sgp4), GPS slots.
 
 The Earth rotation used to check the module is an independent IAU-82 GMST (Vallado,
 *Fundamentals of Astrodynamics and Applications*, eq. 3-47) evaluated with UT1 = UTC;
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from sgp4.api import Satrec
 
-from hapsmodel import orbits
+from hapsmodel import orbits, tle
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.geodesy import azimuth_elevation, ecef_to_lla, lla_to_ecef
 
@@ -182,7 +182,7 @@ def gps_tle(shared_data: Path) -> Path:
 
 
 def test_load_real_tle_file(gps_tle: Path) -> None:
-    records = orbits.load_tle_file(gps_tle)
+    records = tle.load_tle_file(gps_tle)
     assert len(records) == 32
     assert records[0] == (NAME.strip(), LINE1, LINE2)
     assert all(len(l1) == 69 and len(l2) == 69 for _, l1, l2 in records)
@@ -197,7 +197,7 @@ def test_two_line_format_is_named_by_catalogue_number(tmp_path: Path) -> None:
     )
     path = tmp_path / "two.tle"
     path.write_text("\n".join([LINE1, LINE2, "", *second]) + "\n")
-    assert orbits.load_tle_file(path) == [("NORAD 24876", LINE1, LINE2), ("NORAD 26360", *second)]
+    assert tle.load_tle_file(path) == [("NORAD 24876", LINE1, LINE2), ("NORAD 26360", *second)]
 
 
 def _write_bad(tmp_path: Path, line_no: int, new_line: str) -> Path:
@@ -232,7 +232,7 @@ def test_malformed_tle_line_names_file_and_line(
 ) -> None:
     path = _write_bad(tmp_path, line_no, new_line)
     with pytest.raises(DataFileError, match=f"line {line_no}: ") as info:
-        orbits.load_tle_file(path)
+        tle.load_tle_file(path)
     assert words in str(info.value)
     assert str(path) in str(info.value)
 
@@ -241,23 +241,23 @@ def test_bad_prefix_in_two_line_file_is_reported_at_its_line(tmp_path: Path) -> 
     path = tmp_path / "two.tle"
     path.write_text("\n".join([LINE1, LINE2, with_checksum("3" + LINE1[1:]), LINE2]))
     with pytest.raises(DataFileError, match="line 3: expected a name or TLE line 1"):
-        orbits.load_tle_file(path)
+        tle.load_tle_file(path)
 
 
 def test_truncated_tle_file(tmp_path: Path) -> None:
     path = tmp_path / "short.tle"
     path.write_text("\n".join([NAME, LINE1, LINE2, NAME, LINE1]) + "\n")
     with pytest.raises(DataFileError, match=r"line 5: the file ends .* starts on line 4"):
-        orbits.load_tle_file(path)
+        tle.load_tle_file(path)
 
 
 def test_missing_and_empty_tle_files(tmp_path: Path) -> None:
     with pytest.raises(DataFileError, match="not found; pass the path of a CelesTrak"):
-        orbits.load_tle_file(tmp_path / "nope.txt")
+        tle.load_tle_file(tmp_path / "nope.txt")
     empty = tmp_path / "empty.txt"
     empty.write_text("\n  \n")
     with pytest.raises(DataFileError, match="empty"):
-        orbits.load_tle_file(empty)
+        tle.load_tle_file(empty)
     with pytest.raises(DataFileError, match="not found"):
         orbits.tle_positions(tmp_path / "nope.txt", [START_UNIX_S])
 
