@@ -7,11 +7,13 @@ The stable public surface is re-exported here; modules hold one responsibility e
 * :mod:`hapsmodel.ranging` - LOS/NLOS pseudorange error models, Fisher information, presets
 * :mod:`hapsmodel.peb` - position error bound and GDOP kernels (reference and fast)
 * :class:`Scenario` (data) -> :class:`PlacementProblem` (variables, named constraints,
-  objectives) -> solvers (:mod:`hapsmodel.solvers`)
+  objectives) -> :func:`solve` by solver name (:mod:`hapsmodel.solvers`) -> :class:`Result`
+  (values only; :meth:`Result.save` / :meth:`Result.load`, :func:`read_results`)
 """
 
 from hapsmodel import constraints, geodesy, orbits, peb, ranging
 from hapsmodel._version import __version__
+from hapsmodel.day import DayComparison, DayStatistics, day_comparison, day_statistics
 from hapsmodel.exceptions import (
     DataFileError,
     ErrorModelError,
@@ -21,12 +23,13 @@ from hapsmodel.exceptions import (
 )
 from hapsmodel.grid import CandidateGrid
 from hapsmodel.problem import Elite, Evaluation, PlacementProblem, Population
-from hapsmodel.result import DayComparison, DayStatistics, day_comparison, day_statistics
+from hapsmodel.result import Configuration, Result, ResultFile, read_results
 from hapsmodel.scenario import Scenario, Settings
-from hapsmodel.solvers import available_solvers, solve
+from hapsmodel.solvers import available_solvers, run, solve
 
 __all__ = [
     "CandidateGrid",
+    "Configuration",
     "DataFileError",
     "DayComparison",
     "DayStatistics",
@@ -38,6 +41,8 @@ __all__ = [
     "InvalidInputError",
     "PlacementProblem",
     "Population",
+    "Result",
+    "ResultFile",
     "Scenario",
     "Settings",
     "__version__",
@@ -49,5 +54,7 @@ __all__ = [
     "orbits",
     "peb",
     "ranging",
+    "read_results",
+    "run",
     "solve",
 ]

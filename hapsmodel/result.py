@@ -1,92 +1,409 @@
-"""Day statistics of a configuration: the average PEB at every epoch and its summary.
+"""The Result of a solver run, one type for every solver, and the result file it is stored in.
 
-For a configuration the average 3D PEB over the ROI is computed at all epochs of the
-scenario (97 over a day by default); across epochs it is summarized by the mean, standard
-deviation (population, ddof = 0), root mean square and coefficient of variation (STD / mean),
-and compared with the satellite-only case as reductions in percent.
+:func:`hapsmodel.solve` returns a :class:`Result`; :meth:`Result.save` writes it to a result
+file and :meth:`Result.load` (or :func:`read_results`, for every solver of a run) reads back
+the same type. A Result holds values only:
+
+* the final Pareto set in the solver's coordinates (``X``, NaN-padded blocks; the search
+  chart for HAPS), the counts, the objectives ``F`` (average PEB, count) and the total
+  constraint violation ``CV`` (0 = feasible);
+* for HAPS problems, the positions decoded once - ``positions["ecef_m"]`` (K, n_max, 3) and
+  ``az_deg``, ``el_deg`` (seen from the region centre) and geodetic ``alt_m`` (K, n_max),
+  NaN-padded - and the violation of every named constraint (``violations``);
+* the elite chosen by the decision rule with its feasibility (:class:`~hapsmodel.problem.Elite`);
+* ``status``: ``"completed"``, ``"interrupted"`` (stopped early; a checkpoint can continue
+  it) or ``"no_feasible"`` (completed, but no member of the Pareto set satisfies every
+  constraint - the elite then never meets the threshold);
+* the step history, options, versions, wall time, evaluations and steps completed.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from hapsmodel.objective import population_objective
+from hapsmodel.exceptions import DataFileError, ErrorModelError, InvalidInputError
+from hapsmodel.files.hdf5 import file_sha256
+from hapsmodel.files.result_file import (
+    POSITION_KEYS,
+    read_result_file,
+    read_states,
+    write_result_file,
+)
+from hapsmodel.problem import Elite, PlacementProblem
+from hapsmodel.ranging import ErrorPreset
 
-__all__ = ["DayComparison", "DayStatistics", "day_comparison", "day_statistics"]
+__all__ = [
+    "RESULT_STATUSES",
+    "Checkpoint",
+    "Configuration",
+    "Result",
+    "ResultFile",
+    "problem_from_settings",
+    "problem_settings",
+    "read_checkpoint",
+    "read_results",
+    "write_results",
+]
 
-
-@dataclass(frozen=True)
-class DayStatistics:
-    """Average PEB over the ROI at each epoch and its summary across epochs (metres)."""
-
-    per_epoch_m: NDArray[np.float64]
-    mean_m: float
-    std_m: float
-    rms_m: float
-    cv: float
-
-    @classmethod
-    def from_per_epoch(cls, per_epoch_m: ArrayLike) -> DayStatistics:
-        """Summarize per-epoch average PEBs (+inf propagates to every statistic)."""
-        values = np.asarray(per_epoch_m, float)
-        mean = float(values.mean())
-        finite = bool(np.isfinite(values).all())
-        std = float(values.std()) if finite else float("inf")
-        rms = float(np.sqrt(np.mean(values**2)))
-        return cls(values, mean, std, rms, std / mean if finite and mean > 0 else float("inf"))
-
-    def to_dict(self) -> dict[str, object]:
-        """Plain JSON-able values (``per_epoch_m`` as a list)."""
-        out = asdict(self)
-        out["per_epoch_m"] = [float(x) for x in self.per_epoch_m]
-        return out
+RESULT_STATUSES = ("completed", "interrupted", "no_feasible")
+"""What a solver's run ended as (see the module notes)."""
 
 
 @dataclass(frozen=True)
-class DayComparison:
-    """A configuration's day statistics beside the satellite-only ones."""
+class Configuration:
+    """One HAPS configuration of a Pareto set.
 
-    haps: DayStatistics
-    sat_only: DayStatistics
+    Attributes
+    ----------
+    count : int
+    avg_peb_m : float
+        Average 3D PEB over the ROI receivers and the problem's snapshots.
+    az_deg, el_deg, alt_m : ndarray (count,)
+        Azimuth and elevation seen from the region centre, geodetic altitude.
+    ecef_m : ndarray (count, 3)
+    violations : dict of str -> float
+        Amount by which each named constraint is violated (0 = satisfied).
+    feasible : bool
+    """
+
+    count: int
+    avg_peb_m: float
+    az_deg: NDArray[np.float64]
+    el_deg: NDArray[np.float64]
+    alt_m: NDArray[np.float64]
+    ecef_m: NDArray[np.float64]
+    violations: dict[str, float]
+    feasible: bool
+
+
+@dataclass
+class Result:
+    """What a solver returns (values only; see the module notes for the fields).
+
+    Attributes
+    ----------
+    solver, status : str
+    X : ndarray (K, n_max, d)
+    counts : ndarray (K,) int
+    F : ndarray (K, n_obj)
+    CV : ndarray (K,)
+    elite : Elite or None
+    history : list of dict
+        One entry per step (generation).
+    options, versions : dict
+    wall_time_s : float
+    n_evaluations, generation : int
+        Evaluations made and steps (generations) completed.
+    positions : dict of str -> ndarray
+        ``az_deg``, ``el_deg``, ``alt_m`` (K, n_max) and ``ecef_m`` (K, n_max, 3); empty for
+        problems other than HAPS placement.
+    violations : dict of str -> ndarray (K,)
+        Per named constraint; empty for problems without named constraints.
+    """
+
+    solver: str
+    status: str
+    X: NDArray[np.float64]
+    counts: NDArray[np.int64]
+    F: NDArray[np.float64]
+    CV: NDArray[np.float64]
+    elite: Elite | None = None
+    history: list[dict[str, Any]] = field(default_factory=list)
+    options: dict[str, Any] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    n_evaluations: int = 0
+    generation: int = 0
+    positions: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    violations: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.status not in RESULT_STATUSES:
+            raise InvalidInputError(
+                f"status must be one of {', '.join(RESULT_STATUSES)}, got {self.status!r}"
+            )
 
     @property
-    def reduction_percent(self) -> dict[str, float]:
-        """Relative reduction of mean, STD and RMS by the HAPS, percent (positive = better)."""
-        return {
-            k: 100.0 * (1.0 - getattr(self.haps, k) / getattr(self.sat_only, k))
-            for k in ("mean_m", "std_m", "rms_m")
-        }
+    def feasible(self) -> NDArray[np.bool_]:
+        """Which Pareto members satisfy every constraint."""
+        return np.asarray(self.CV) <= 0
+
+    @property
+    def avg_peb_m(self) -> NDArray[np.float64]:
+        """The first objective of every Pareto member (average PEB for HAPS problems)."""
+        return np.asarray(self.F)[:, 0]
+
+    def configuration(self, index: int) -> Configuration:
+        """Pareto member ``index`` as a :class:`Configuration` (HAPS results only)."""
+        if not self.positions:
+            raise InvalidInputError(
+                f"the result of {self.solver!r} holds no HAPS positions (it is not a placement "
+                "problem's); read X, counts and F instead"
+            )
+        n = int(self.counts[index])
+        return Configuration(
+            count=n,
+            avg_peb_m=float(self.F[index, 0]),
+            **{key: self.positions[key][index, :n].copy() for key in POSITION_KEYS},
+            violations={k: float(v[index]) for k, v in self.violations.items()},
+            feasible=bool(self.feasible[index]),
+        )
+
+    @property
+    def pareto(self) -> list[Configuration]:
+        """Every Pareto member as a :class:`Configuration`, in stored order."""
+        return [self.configuration(i) for i in range(len(self.counts))]
+
+    def best_by_count(self) -> dict[int, float]:
+        """Lowest feasible first objective per count present in the Pareto set."""
+        best: dict[int, float] = {}
+        for n in np.unique(self.counts[self.feasible]):
+            best[int(n)] = float(self.F[(self.counts == n) & self.feasible, 0].min())
+        return best
+
+    def save(self, path: str | Path, problem: PlacementProblem, scenario_path: str | Path) -> None:
+        """Write this result alone to a result file, atomically.
+
+        ``problem`` is the placement problem that was solved and ``scenario_path`` the
+        scenario file it was built from (its name and SHA-256 are recorded, as ``hapsmodel
+        solve`` does).
+        """
+        write_results(path, {self.solver: self}, scenario_path, problem)
+
+    @classmethod
+    def load(cls, path: str | Path, solver: str | None = None) -> Result:
+        """The result of ``solver`` (default: the file's only or first solver) in a file."""
+        run = read_results(path)
+        name = run.solvers[0] if solver is None else solver
+        if name not in run.results:
+            raise DataFileError(
+                f"result file {path} holds no solver {name!r}; it holds {', '.join(run.solvers)}"
+            )
+        return run.results[name]
 
 
-def day_statistics(problem: object, configuration: ArrayLike) -> DayStatistics:
-    """Average PEB of one configuration at every epoch of the problem's scenario.
+@dataclass(frozen=True)
+class ResultFile:
+    """Everything a result file holds: the run and one :class:`Result` per solver.
+
+    Attributes
+    ----------
+    path, status : str
+        ``status`` of the run: ``"running"`` (a periodic checkpoint), ``"interrupted"`` or
+        ``"completed"``.
+    solvers : list of str
+        In run order.
+    seed, generation, generations, checkpoint_every : int
+        The run's seed, steps completed by every solver, steps planned, checkpoint interval.
+    scenario_file, scenario_sha256 : str
+    problem : dict
+        :func:`problem_settings` of the problem solved.
+    versions : dict
+    hapsmodel_version, written_utc : str
+    results : dict of str -> Result
+    has_state : dict of str -> bool
+        Whether the file can continue each solver.
+    """
+
+    path: str
+    status: str
+    solvers: list[str]
+    seed: int
+    generation: int
+    generations: int
+    checkpoint_every: int
+    scenario_file: str
+    scenario_sha256: str
+    problem: dict[str, Any]
+    versions: dict[str, str]
+    hapsmodel_version: str
+    written_utc: str
+    results: dict[str, Result]
+    has_state: dict[str, bool]
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A run at one moment: enough to save it, report it and continue it.
+
+    Attributes
+    ----------
+    results : dict of str -> Result
+        Every solver's Result now (with its history, steps, evaluations and wall time).
+    states : dict of str -> dict
+        ``Solver.get_state()`` of every solver.
+    status : str
+        ``"running"``, ``"interrupted"`` or ``"completed"``.
+    """
+
+    results: dict[str, Result]
+    states: dict[str, dict[str, Any]]
+    status: str
+
+
+def read_checkpoint(path: str | Path) -> Checkpoint:
+    """The run saved in a result file, as :func:`hapsmodel.solvers.run` continues it.
+
+    Raises
+    ------
+    DataFileError
+        If the file is unreadable or holds no checkpoint state for one of its solvers.
+    """
+    run = read_results(path)
+    return Checkpoint(run.results, read_states(path), run.status)
+
+
+def problem_settings(problem: PlacementProblem) -> dict[str, Any]:
+    """The problem's settings as plain values: count bounds, tau, error model, snapshots.
+
+    With the scenario, :func:`problem_from_settings` rebuilds the same problem. User
+    constraints (CasADi functions) are not recorded.
+    """
+    return {
+        "n_min": int(problem.n_haps[0]),
+        "n_max": int(problem.n_haps[1]),
+        "threshold_m": float(problem.threshold_m),
+        "errors": problem.errors.to_dict(),
+        "snapshots": [int(i) for i in problem.snapshot_indices],
+    }
+
+
+def problem_from_settings(scenario: Any, settings: dict[str, Any]) -> PlacementProblem:
+    """A :class:`~hapsmodel.problem.PlacementProblem` from :func:`problem_settings` output."""
+    try:
+        return PlacementProblem(
+            scenario,
+            n_haps=(int(settings["n_min"]), int(settings["n_max"])),
+            errors=ErrorPreset.from_dict(settings["errors"]),
+            snapshots=[int(i) for i in settings["snapshots"]],
+            threshold_m=float(settings["threshold_m"]),
+        )
+    except (KeyError, TypeError, ValueError, ErrorModelError) as err:
+        raise DataFileError(f"the recorded problem settings are unusable ({err})") from None
+
+
+def write_results(
+    path: str | Path,
+    results: dict[str, Result],
+    scenario_path: str | Path,
+    problem: PlacementProblem,
+    states: dict[str, dict[str, Any]] | None = None,
+    *,
+    status: str | None = None,
+    checkpoint_every: int = 0,
+) -> None:
+    """Write the results of a run (and the states of a checkpoint) to ``path``, atomically.
 
     Parameters
     ----------
+    path : str or Path
+        The result file; an existing file is replaced only once the new one is complete.
+    results : dict of str -> Result
+        One Result per solver, in run order.
+    scenario_path : str or Path
+        The scenario file the problem was built from (its name and SHA-256 are recorded).
     problem : PlacementProblem
-    configuration : array_like (n, 3)
-        ECEF positions; n = 0 gives the satellite-only day.
+    states : dict of str -> dict, optional
+        ``Solver.get_state()`` of some or all solvers (a checkpoint).
+    status : str, optional
+        The run's status (``"running"``, ``"interrupted"`` or ``"completed"``); default
+        ``"completed"`` unless a result is interrupted.
+    checkpoint_every : int
+        The run's checkpoint interval in steps (recorded, reused by a resume).
+
+    Raises
+    ------
+    InvalidInputError
+        If a result does not fit the problem, ``path`` is the scenario file, or an argument
+        is out of range. Nothing is written then.
+    DataFileError
+        If the scenario cannot be read or the file cannot be written.
     """
-    pop = problem.as_population([np.asarray(configuration, float).reshape(-1, 3)], allow_empty=True)
-    psi = problem.errors.information_weights()
-    _, each = population_objective(
-        problem.day_terms,
-        problem.receivers,
-        pop.positions_ecef_m,
-        pop.counts,
-        psi.haps_los,
-        psi.haps_nlos,
-        problem.elevation_mask_deg,
-        per_receiver=True,
-    )
-    return DayStatistics.from_per_epoch(each[0].mean(axis=1))
+    states = dict(states or {})
+    if not isinstance(problem, PlacementProblem):
+        raise InvalidInputError(
+            "result files hold HAPS placement runs: pass the PlacementProblem that was solved, "
+            f"got {type(problem).__name__}"
+        )
+    if not results:
+        raise InvalidInputError("write_results needs at least one solver result")
+    if Path(path).resolve() == Path(scenario_path).resolve():
+        raise InvalidInputError(
+            f"{path} is the scenario file the results were made from; write somewhere else"
+        )
+    unknown = sorted(set(states) - set(results))
+    if unknown:
+        raise InvalidInputError(f"state given for solver(s) without a result: {unknown}")
+    interrupted = any(r.status == "interrupted" for r in results.values())
+    status = status or ("interrupted" if interrupted else "completed")
+    if int(checkpoint_every) < 0:
+        raise InvalidInputError(f"checkpoint_every must be >= 0, got {checkpoint_every}")
+    for name, result in results.items():
+        _check_result(name, result, problem)
+    runs = list(results.values())
+    first = runs[0]
+    root = {
+        "status": status,
+        "seed": int(first.options.get("seed", 0)),
+        "generation": min(r.generation for r in runs),
+        "generations": max(int(r.options.get("generations", r.generation)) for r in runs),
+        "checkpoint_every": int(checkpoint_every),
+        "scenario_file": Path(scenario_path).name,
+        "scenario_sha256": file_sha256(scenario_path),
+        "problem": problem_settings(problem),
+        "versions": dict(first.versions),
+        "written_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
+    write_result_file(path, root, results, states)
 
 
-def day_comparison(problem: object, configuration: ArrayLike) -> DayComparison:
-    """Day statistics of a configuration and of the satellites alone."""
-    return DayComparison(
-        day_statistics(problem, configuration), day_statistics(problem, np.zeros((0, 3)))
+def _check_result(name: str, result: Result, problem: PlacementProblem) -> None:
+    n_min, n_max = problem.n_haps
+    X, counts, F = np.asarray(result.X, float), np.asarray(result.counts), np.asarray(result.F)
+    k = counts.shape[0] if counts.ndim == 1 else -1
+    ok = (
+        k >= 0
+        and X.shape == (k, n_max, 3)
+        and F.shape == (k, 2)
+        and np.asarray(result.CV).shape == (k,)
+        and np.array_equal(F[:, 1], counts.astype(float))
+        and bool(np.all((counts >= n_min) & (counts <= n_max)))
+        and set(result.positions) == set(POSITION_KEYS)
     )
+    if not ok:
+        raise InvalidInputError(
+            f"the result of solver {name!r} does not fit the problem: expected X (K, {n_max}, 3), "
+            f"counts (K,) in {n_min}..{n_max}, F (K, 2) = (avg PEB, count), CV (K,) and decoded "
+            f"positions; got X {X.shape}, counts {counts.shape}, F {F.shape}"
+        )
+    if result.elite is not None and not 0 <= int(result.elite.index) < k:
+        raise InvalidInputError(
+            f"the elite index {result.elite.index} of solver {name!r} is not in 0..{k - 1}"
+        )
+
+
+def read_results(path: str | Path) -> ResultFile:
+    """Read and check a result file (every solver's :class:`Result` and the run around them).
+
+    Raises
+    ------
+    DataFileError
+        If the file is missing, not HDF5, truncated, not a result file, of an unreadable
+        schema version, or malformed.
+    """
+    info = read_result_file(path)
+    results = {}
+    for name, fields in info.pop("results").items():
+        elite = fields.pop("elite")
+        try:
+            results[name] = Result(**fields, elite=None if elite is None else Elite(**elite))
+        except InvalidInputError as err:
+            raise DataFileError(f"result file {path}: solver {name!r}: {err}") from None
+    info.pop("options")
+    return ResultFile(path=str(path), results=results, **info)

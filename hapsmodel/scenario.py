@@ -4,7 +4,7 @@ A :class:`Scenario` holds data only (no behaviour beyond derived views): the str
 with their skyline masks and region of interest (ROI), the region center, the epochs with the
 satellite positions and the selected worst snapshots, the city mesh, the error model and the
 problem settings. ``hapsmodel build`` (:mod:`hapsmodel.build`) makes one; :meth:`Scenario.load`
-reads one back from HDF5 (:mod:`hapsmodel.io`).
+reads one back from HDF5 (:mod:`hapsmodel.files.scenario_file`).
 """
 
 from __future__ import annotations
@@ -16,23 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hapsmodel.files.scenario_file import read_scenario_fields, write_scenario
 from hapsmodel.ranging import ErrorPreset
+from hapsmodel.settings import Settings
 
 __all__ = ["CityMeshData", "Scenario", "Settings"]
-
-
-@dataclass(frozen=True)
-class Settings:
-    """Problem settings recorded with a scenario (the method's defaults)."""
-
-    elevation_mask_deg: float = 10.0
-    skyline_threshold_deg: float = 50.0
-    alt_min_m: float = 18_000.0
-    alt_max_m: float = 22_000.0
-    n_min: int = 1
-    n_max: int = 8
-    peb_threshold_m: float = 18.0
-    n_worst: int = 10
 
 
 @dataclass(frozen=True)
@@ -120,13 +108,17 @@ class Scenario:
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
-        """Read and validate a scenario file (see ``docs/file-formats.md``)."""
-        from hapsmodel.io import read_scenario
+        """Read and validate a scenario file (see ``docs/file-formats.md``).
 
-        return read_scenario(path)
+        Raises
+        ------
+        DataFileError
+            With one message naming the file, the problem and the fix (see
+            :func:`hapsmodel.files.scenario_file.read_scenario_fields`).
+        """
+        fields = read_scenario_fields(path)
+        return cls(**fields | {"city": CityMeshData(**fields["city"])})
 
     def save(self, path: str | Path) -> None:
         """Write the scenario atomically to ``path`` (HDF5, schema v1)."""
-        from hapsmodel.io import write_scenario
-
         write_scenario(self, path)

@@ -1,24 +1,32 @@
 """Solver backends for hapsmodel placement problems (imported as ``hapsmodel.solvers``).
 
-The metaheuristics (modified ASDNSGA-II, NSGA-III, MOPSO), Greedy-Add and the relaxed convex
-SDP warm start live in this package, one module each, behind a registry by name.
+The metaheuristics (modified ASDNSGA-II, NSGA-III, MOPSO) live here one module each, behind
+a registry by name (:mod:`hapsmodel.solvers.registry`); :func:`solve` and :func:`run` run
+them (:mod:`hapsmodel.solvers.run`). The layers, bottom up: search problems
+(:mod:`~hapsmodel.solvers.search`), the solver contract (:mod:`~hapsmodel.solvers.base`),
+the shared first population (:mod:`~hapsmodel.solvers.population`), sorting and operators,
+the genetic template (:mod:`~hapsmodel.solvers.genetic`), the solvers, and the run loop.
 """
 
+from hapsmodel.result import Checkpoint
 from hapsmodel.solvers import asdnsga2, mopso, nsga3  # noqa: F401 - registers the solvers
-from hapsmodel.solvers.base import (
-    ContinuousProblem,
-    HapsSearchProblem,
-    Result,
-    SolverOptions,
-    available_solvers,
-    solve,
-)
+from hapsmodel.solvers.base import Solver, SolverOptions
+from hapsmodel.solvers.registry import SolverInfo, available_solvers, register, solver_info
+from hapsmodel.solvers.run import DEFAULT_SOLVERS, run, solve
+from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem, SearchProblem
 
 __all__ = [
+    "DEFAULT_SOLVERS",
+    "Checkpoint",
     "ContinuousProblem",
     "HapsSearchProblem",
-    "Result",
+    "SearchProblem",
+    "Solver",
+    "SolverInfo",
     "SolverOptions",
     "available_solvers",
+    "register",
+    "run",
     "solve",
+    "solver_info",
 ]

@@ -1,392 +1,183 @@
-"""The solver layer: search problems, options, results, the registry and the run driver.
+"""The solver contract: base options and the :class:`Solver` every backend derives from.
 
-Representation
---------------
-Every individual is a *variable-length list of blocks*: a count ``n`` in ``[n_min, n_max]``
-and ``n`` blocks of ``block_dim`` real variables inside the box ``[block_lower,
-block_upper]``, stored NaN-padded as ``X (P, n_max, block_dim)`` with ``counts (P,)``. For HAPS
-placement a block is one HAPS in the search chart ``(x, y, w)`` of :mod:`hapsmodel.chart`; a
-plain fixed-length continuous problem (ZDT, DTLZ, ...) is the special case ``n_min = n_max =
-1`` with one block holding all its variables, so the same solvers and operators run on both.
+A solver works on a :class:`~hapsmodel.solvers.search.SearchProblem` in *steps*: a generation
+for the metaheuristics, one added HAPS for a greedy search, one round of whatever a solver
+does. The run loop (:mod:`hapsmodel.solvers.run`) calls :meth:`Solver.initialize` once, then
+:meth:`Solver.step` until :attr:`Solver.finished`, reading :meth:`Solver.front` (the current
+Pareto set) after every step for the history and at the end for the Result. It never looks
+inside a solver beyond that, so a solver need not be population-based or generational.
 
-A :class:`SearchProblem` evaluates a population to objectives ``F (P, n_obj)`` (all minimized)
-and a total constraint violation ``CV (P,)`` (0 = feasible; used by constrained domination),
-and repairs a population into its feasible region after every variation.
+What a solver declares about itself (class attributes, read by the registry and the CLI):
+``population_based`` (it starts from the shared first population of the run's seed and
+takes ``pop_size``), ``accepts_warm_start`` (configurations may seed that population),
+``handles_user_constraints`` (it respects the problem's user CasADi constraints) and
+``requires`` (optional packages it imports).
+
+Checkpoints: :meth:`Solver.get_state` returns the attributes named in ``STATE`` (numpy
+arrays; ``INT_STATE`` among them are restored as int64), the Generator state, the counters and
+the timings; :meth:`Solver.set_state` restores them so that a resumed run continues
+bit-identically. The step history belongs to the run loop and the result file, not to the
+state.
 """
 
 from __future__ import annotations
 
-import platform
-from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
-from typing import Any, ClassVar, Protocol
+import copy
+import time
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.solvers.search import SearchProblem
 
-__all__ = [
-    "ContinuousProblem",
-    "HapsSearchProblem",
-    "Result",
-    "SearchProblem",
-    "Solver",
-    "SolverOptions",
-    "as_search_problem",
-    "available_solvers",
-    "crossover_triggers",
-    "initial_population",
-    "make_options",
-    "mutation_triggers",
-    "register",
-    "solve",
-    "solver_class",
-]
+__all__ = ["Solver", "SolverOptions", "check_seed"]
+
+_SEED_MAX = 2**63 - 1
 
 
-class SearchProblem(Protocol):
-    """What a solver needs of a problem (see the module notes)."""
-
-    n_obj: int
-    n_min: int
-    n_max: int
-    block_dim: int
-    block_lower: NDArray[np.float64]
-    block_upper: NDArray[np.float64]
-
-    def evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
-        """Objectives (P, n_obj) and total violation (P,) of a padded population."""
-        ...
-
-    def repair(self, X: NDArray, counts: NDArray) -> NDArray:
-        """The population moved into the feasible region (per block), same shape."""
-        ...
-
-
-@dataclass
-class ContinuousProblem:
-    """A fixed-length continuous problem ``f(x) -> objectives`` as a one-block search problem.
-
-    Parameters
-    ----------
-    function : callable
-        Vectorized: ``function(x (P, D)) -> F (P, n_obj)``.
-    lower, upper : array_like (D,)
-    n_obj : int
-    """
-
-    function: Callable[[NDArray], NDArray]
-    lower: NDArray[np.float64]
-    upper: NDArray[np.float64]
-    n_obj: int = 2
-    n_min: int = 1
-    n_max: int = 1
-
-    def __post_init__(self) -> None:
-        self.lower = np.asarray(self.lower, float)
-        self.upper = np.asarray(self.upper, float)
-        if self.lower.shape != self.upper.shape or np.any(self.lower >= self.upper):
-            raise InvalidInputError("bounds must be 1-D arrays with lower < upper")
-
-    @property
-    def block_dim(self) -> int:
-        """Number of variables D."""
-        return self.lower.size
-
-    @property
-    def block_lower(self) -> NDArray[np.float64]:
-        """Lower bounds."""
-        return self.lower
-
-    @property
-    def block_upper(self) -> NDArray[np.float64]:
-        """Upper bounds."""
-        return self.upper
-
-    def evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
-        """Objectives of the single blocks; no constraints (violation 0)."""
-        F = np.asarray(self.function(X[:, 0, :]), float)
-        return F, np.zeros(len(F))
-
-    def repair(self, X: NDArray, counts: NDArray) -> NDArray:
-        """Clip into the box."""
-        return np.clip(X, self.lower, self.upper)
-
-
-@dataclass
-class HapsSearchProblem:
-    """A :class:`~hapsmodel.problem.PlacementProblem` seen by the solvers.
-
-    Blocks are HAPS in the problem's search chart; objectives are (average PEB, count); the
-    violation is the problem's total constraint amount. Repair clips every HAPS into the
-    chart (the built-in cone and altitude band) and, when the problem has user per-HAPS or
-    pair constraints, projects the configuration with IPOPT.
-    """
-
-    problem: Any
-    n_obj: int = 2
-    block_dim: int = 3
-
-    @property
-    def n_min(self) -> int:
-        """Smallest HAPS count."""
-        return int(self.problem.n_haps[0])
-
-    @property
-    def n_max(self) -> int:
-        """Largest HAPS count."""
-        return int(self.problem.n_haps[1])
-
-    @property
-    def block_lower(self) -> NDArray[np.float64]:
-        """Chart box lower bounds."""
-        return self.problem.chart.bounds()[0]
-
-    @property
-    def block_upper(self) -> NDArray[np.float64]:
-        """Chart box upper bounds."""
-        return self.problem.chart.bounds()[1]
-
-    def positions(self, X: NDArray, counts: NDArray) -> NDArray[np.float64]:
-        """ECEF positions (P, n_max, 3) of chart blocks, NaN-padded."""
-        pos = np.full(X.shape, np.nan)
-        active = np.arange(X.shape[1])[None, :] < counts[:, None]
-        pos[active] = self.problem.chart.decode(X[active])
-        return pos
-
-    def evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
-        """(average PEB, count) and the total constraint violation."""
-        from hapsmodel.problem import Population
-
-        ev = self.problem.evaluate(Population(self.positions(X, counts), counts.astype(np.int64)))
-        return ev.objectives, ev.total_violation
-
-    def repair(self, X: NDArray, counts: NDArray) -> NDArray:
-        """Clip to the chart; project with IPOPT when user geometric constraints exist."""
-        out = np.array(X, float)
-        active = np.arange(X.shape[1])[None, :] < counts[:, None]
-        out[active] = self.problem.chart.clip(out[active])
-        if self.problem.constraints.has_user_geometry:
-            chart = self.problem.chart
-            for i, n in enumerate(counts):
-                fixed = self.problem.project(chart.decode(out[i, :n]))
-                out[i, :n] = chart.clip(chart.encode(fixed))
-        return out
+def check_seed(seed: Any) -> int:
+    """The seed as a non-negative 64-bit integer, or an InvalidInputError saying so."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise InvalidInputError(f"seed must be a whole number in 0..2**63-1, got {seed!r}")
+    if not 0 <= int(seed) <= _SEED_MAX:
+        raise InvalidInputError(f"seed must lie in 0..2**63-1, got {seed}")
+    return int(seed)
 
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """Options shared by the metaheuristics; defaults are the method's Table II."""
+    """Options every solver has.
 
-    generations: int = 200
-    pop_size: int = 100
-    p_c: float = 0.9
-    p_m: float = 0.1
-    eta_c: float = 20.0
-    eta_m: float = 20.0
+    Attributes
+    ----------
+    seed : int
+        Seed of the solver's random numbers (and of the run's shared first population).
+    max_evaluations : int or None
+        Evaluation budget: the run loop stops the solver after the step that reaches it.
+        None: the solver's own stopping rule only (e.g. its number of generations).
+    """
+
     seed: int = 0
+    max_evaluations: int | None = None
 
     def __post_init__(self) -> None:
-        if int(self.generations) < 1:
-            raise InvalidInputError(f"generations must be >= 1, got {self.generations}")
-        if int(self.pop_size) < 4 or int(self.pop_size) % 2:
-            raise InvalidInputError(f"pop_size must be an even number >= 4, got {self.pop_size}")
-        for name in ("p_c", "p_m"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise InvalidInputError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("eta_c", "eta_m"):
-            if getattr(self, name) <= 0.0:
-                raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        check_seed(self.seed)
+        budget = self.max_evaluations
+        if budget is not None and (isinstance(budget, bool) or int(budget) < 1):
+            raise InvalidInputError(f"max_evaluations must be >= 1 (or None), got {budget}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values (for result files)."""
         return asdict(self)
 
 
-@dataclass
-class Result:
-    """What a solver returns (values only).
+class Solver:
+    """Base class of every solver (see the module notes for the contract).
+
+    Subclasses set ``name`` and ``Options``, their capabilities, ``STATE``, and implement
+    :meth:`initialize`, :meth:`step`, :meth:`front` and :attr:`total_steps`.
 
     Attributes
     ----------
-    solver : str
-    status : str
-        ``"completed"`` or ``"interrupted"``.
-    X, counts, F, CV : ndarray
-        The final Pareto set (first non-dominated front, unique): blocks (K, n_max, d),
-        counts (K,), objectives (K, n_obj), violations (K,).
-    elite : int or None
-        Index into the Pareto set chosen by the problem's decision rule (HAPS problems).
-    elite_meets_threshold : bool
-    history : list of dict
-        One entry per generation (see each solver's docs).
-    options : dict
-    versions : dict
-    wall_time_s : float
-    n_evaluations : int
+    problem : SearchProblem
+    options : SolverOptions
+    rng : numpy.random.Generator
+        Seeded by ``options.seed``.
     generation : int
-        Generations completed.
-    """
-
-    solver: str
-    status: str
-    X: NDArray[np.float64]
-    counts: NDArray[np.int64]
-    F: NDArray[np.float64]
-    CV: NDArray[np.float64]
-    elite: int | None
-    elite_meets_threshold: bool
-    history: list[dict[str, Any]]
-    options: dict[str, Any]
-    versions: dict[str, str] = field(default_factory=dict)
-    wall_time_s: float = 0.0
-    n_evaluations: int = 0
-    generation: int = 0
-
-    def save(self, path: str | Path, problem: Any, scenario_path: str | Path) -> None:
-        """Write this result alone to a result file (``docs/file-formats.md``), atomically.
-
-        ``problem`` is the PlacementProblem that was solved and ``scenario_path`` the scenario
-        file it was built from (its name and SHA-256 are recorded, as ``hapsmodel solve``
-        does); read it back with :func:`hapsmodel.results.read_results`.
-        """
-        from hapsmodel.results import write_results
-
-        write_results(path, {self.solver: self}, scenario_path, problem)
-
-
-def versions() -> dict[str, str]:
-    """Versions recorded in every result."""
-    import casadi
-    import numba
-
-    return {
-        "hapsmodel": __version__,
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "casadi": casadi.__version__,
-        "python": platform.python_version(),
-    }
-
-
-class Solver:
-    """Base class of the metaheuristics: one generation per :meth:`step`.
-
-    Subclasses set ``name`` and ``Options`` and implement :meth:`initialize`, :meth:`step`,
-    :meth:`front` and the state methods used by checkpoints (:meth:`get_state` /
-    :meth:`set_state` return/accept a dict of numpy arrays and plain values).
+        Steps completed.
+    n_evaluations : int
+    timings : dict of str -> float
+        Cumulative seconds; ``evaluation_s`` is kept by :meth:`evaluate`, subclasses add
+        their own phases.
     """
 
     name: ClassVar[str] = ""
     Options: ClassVar[type[SolverOptions]] = SolverOptions
+    population_based: ClassVar[bool] = False
+    accepts_warm_start: ClassVar[bool] = False
+    handles_user_constraints: ClassVar[bool] = True
+    requires: ClassVar[tuple[str, ...]] = ()
+    STATE: ClassVar[tuple[str, ...]] = ()
+    INT_STATE: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, problem: SearchProblem, options: SolverOptions) -> None:
+        if not isinstance(options, self.Options):
+            options = self.Options(**options.to_dict())
         self.problem = problem
         self.options = options
         self.rng = np.random.default_rng(options.seed)
         self.generation = 0
         self.n_evaluations = 0
-        self.history: list[dict[str, Any]] = []
+        self.timings: dict[str, float] = {"evaluation_s": 0.0}
 
-    def evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
-        """Evaluate and count evaluations."""
-        self.n_evaluations += len(counts)
-        return self.problem.evaluate(X, counts)
+    # ------------------------------------------------------------------ the contract
 
     def initialize(self, X: NDArray | None = None, counts: NDArray | None = None) -> None:
-        """Set up the first population (given, e.g. shared in fair comparison, or random)."""
+        """Set up before the first step; population-based solvers get the first population."""
         raise NotImplementedError
 
     def step(self) -> None:
-        """Run one generation."""
+        """Run one step (one generation)."""
         raise NotImplementedError
 
     def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """The current Pareto set (X, counts, F, CV)."""
         raise NotImplementedError
 
-    def get_state(self) -> dict[str, Any]:
-        """Everything needed to continue bit-identically (arrays, RNG state, history)."""
+    @property
+    def total_steps(self) -> int:
+        """Steps the solver plans to make (e.g. its generations)."""
         raise NotImplementedError
+
+    @property
+    def finished(self) -> bool:
+        """Whether the solver has made its planned steps or used its evaluation budget."""
+        budget = self.options.max_evaluations
+        spent = budget is not None and self.n_evaluations >= budget
+        return spent or self.generation >= self.total_steps
+
+    # ------------------------------------------------------------------ shared services
+
+    def evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
+        """Objectives and violations of a population, counted and timed."""
+        t0 = time.perf_counter()
+        F, CV = self.problem.evaluate(X, counts)
+        self.n_evaluations += len(counts)
+        self.timings["evaluation_s"] += time.perf_counter() - t0
+        return np.asarray(F, float), np.asarray(CV, float).reshape(-1)
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue bit-identically (a deep copy)."""
+        state: dict[str, Any] = {k: np.array(getattr(self, k)) for k in self.STATE}
+        state.update(
+            rng_state=copy.deepcopy(self.rng.bit_generator.state),
+            generation=self.generation,
+            n_evaluations=self.n_evaluations,
+            timings=dict(self.timings),
+        )
+        return state
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`get_state` output."""
-        raise NotImplementedError
+        """Restore :meth:`get_state` output.
 
-
-_REGISTRY: dict[str, type[Solver]] = {}
-
-
-def register(cls: type[Solver]) -> type[Solver]:
-    """Class decorator adding a solver to the registry under ``cls.name``."""
-    _REGISTRY[cls.name] = cls
-    return cls
-
-
-def available_solvers() -> list[str]:
-    """Names of the registered solvers."""
-    return sorted(_REGISTRY)
-
-
-def solver_class(name: str) -> type[Solver]:
-    """The solver registered as ``name``."""
-    if name not in _REGISTRY:
-        raise InvalidInputError(
-            f"unknown solver {name!r}; choose one of {', '.join(available_solvers())}"
-        )
-    return _REGISTRY[name]
-
-
-def make_options(name: str, **options: Any) -> SolverOptions:
-    """The solver's frozen options from keyword arguments (unknown keys are refused)."""
-    cls = solver_class(name).Options
-    valid = {f.name for f in fields(cls)}
-    unknown = sorted(set(options) - valid)
-    if unknown:
-        raise InvalidInputError(
-            f"unknown option(s) {', '.join(unknown)} for solver {name!r}; valid: "
-            f"{', '.join(sorted(valid))}"
-        )
-    return cls(**options)
-
-
-def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> NDArray:
-    """Which mating pairs recombine in a generation (shared by solvers in fair comparison)."""
-    return np.random.default_rng([int(seed), int(generation), 1]).random(n_pairs) < p_c
-
-
-def mutation_triggers(seed: int, generation: int, pop_size: int, n_max: int, p_m: float) -> NDArray:
-    """Which blocks of which children mutate in a generation, (pop_size, n_max) bool."""
-    return np.random.default_rng([int(seed), int(generation), 2]).random((pop_size, n_max)) < p_m
-
-
-def initial_population(problem: SearchProblem, pop_size: int, seed: int) -> tuple[NDArray, NDArray]:
-    """The shared first population: counts uniform in [n_min, n_max], blocks uniform in the
-    box, repaired. Depends only on the seed, so every solver of a run starts from it."""
-    rng = np.random.default_rng([int(seed), 0, 0])
-    counts = rng.integers(problem.n_min, problem.n_max + 1, pop_size).astype(np.int64)
-    lo, hi = problem.block_lower, problem.block_upper
-    X = lo + (hi - lo) * rng.random((pop_size, problem.n_max, problem.block_dim))
-    X[np.arange(problem.n_max)[None, :] >= counts[:, None]] = np.nan
-    return problem.repair(X, counts), counts
-
-
-def as_search_problem(problem: Any) -> SearchProblem:
-    """A PlacementProblem wrapped as :class:`HapsSearchProblem`; search problems unchanged."""
-    from hapsmodel.problem import PlacementProblem
-
-    return HapsSearchProblem(problem) if isinstance(problem, PlacementProblem) else problem
-
-
-def solve(problem: Any, name: str, **options: Any) -> Result:
-    """Run solver ``name`` on a PlacementProblem (or a SearchProblem); return its Result.
-
-    Keyword options are the solver's options (Table II defaults), e.g. ``seed=1,
-    generations=200``.
-    """
-    from hapsmodel.solvers.driver import run
-
-    return run(as_search_problem(problem), make_options(name, **options), name)
+        Raises
+        ------
+        InvalidInputError
+            If an item is missing.
+        """
+        missing = [k for k in (*self.STATE, "rng_state", "generation") if k not in state]
+        if missing:
+            raise InvalidInputError(
+                f"the saved state of solver {self.name!r} lacks {', '.join(missing)}; it was "
+                "not written by this solver"
+            )
+        for k in self.STATE:
+            value = np.array(state[k])
+            setattr(self, k, value.astype(np.int64) if k in self.INT_STATE else value)
+        self.rng.bit_generator.state = copy.deepcopy(state["rng_state"])
+        self.generation = int(state["generation"])
+        self.n_evaluations = int(state.get("n_evaluations", 0))
+        self.timings = dict(state.get("timings", self.timings))

@@ -1,7 +1,7 @@
 """MOPSO: multi-objective particle swarm optimization over variable-length block individuals.
 
 The swarm is the population: every particle has a position (a count ``n`` and ``n`` blocks,
-NaN-padded as in :mod:`hapsmodel.solvers.base`), a velocity of the same shape (one row per
+NaN-padded as in :mod:`hapsmodel.solvers.search`), a velocity of the same shape (one row per
 active block, NaN padding, zero at the start) and a personal best (blocks, count, objectives,
 violation). An external archive holds the best configurations found so far and supplies the
 leaders. One generation (:meth:`MOPSO.step`) does the following.
@@ -37,7 +37,7 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
    and the social term only when the particle has a leader. Each velocity component is
    clamped to ``v_max_fraction`` times the box width of its variable, then ``x <- x + v``.
 3. **Mutation.** The run's shared triggers
-   (:func:`~hapsmodel.solvers.base.mutation_triggers` for generation ``g + 1`` after ``g``
+   (:func:`~hapsmodel.solvers.population.mutation_triggers` for generation ``g + 1`` after ``g``
    completed ones, ``n_max + 1`` columns: column 0 the count, column ``1 + j`` block ``j``;
    the same call as the genetic solvers make), in the order of
    :func:`~hapsmodel.solvers.operators.variation`: a triggered count is mutated by
@@ -72,8 +72,9 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
 :meth:`MOPSO.front` returns the archive, which is a unique first front by construction.
 Timings of the three phases accumulate in ``MOPSO.timings`` (``evaluation_s``,
 ``selection_s``: leaders, personal bests and archive, ``variation_s``: flight, mutation and
-repair). :meth:`MOPSO.get_state` holds every array, the RNG state, the counters, timings and
-history, so a run resumed with :meth:`MOPSO.set_state` continues bit-identically.
+repair). :meth:`~hapsmodel.solvers.base.Solver.get_state` holds every array of
+``MOPSO.STATE``, the RNG state, the counters and timings, so a resumed run continues
+bit-identically.
 
 Performance. With 100 particles and 10,000 evaluations the median hypervolume (reference
 point (1.1, 1.1), 5 seeds) relative to pymoo's NSGA-II is 1.03 on ZDT1, 1.09 on ZDT2,
@@ -82,24 +83,20 @@ point (1.1, 1.1), 5 seeds) relative to pymoo's NSGA-II is 1.03 on ZDT1, 1.09 on 
 
 from __future__ import annotations
 
-import copy
 import time
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import (
-    SearchProblem,
-    Solver,
-    SolverOptions,
-    initial_population,
-    mutation_triggers,
-    register,
-)
+from hapsmodel.solvers.base import Solver, SolverOptions
+from hapsmodel.solvers.genetic import GeneticOptions
 from hapsmodel.solvers.operators import annd, mutate_count, polynomial_mutation
+from hapsmodel.solvers.population import initial_population, mutation_triggers
+from hapsmodel.solvers.registry import register
+from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import (
     crowding_distance,
     dominates_matrix,
@@ -119,8 +116,8 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class MOPSOOptions(SolverOptions):
-    """MOPSO options: the shared ones (Table II) plus the swarm coefficients.
+class MOPSOOptions(GeneticOptions):
+    """MOPSO options: the population ones (Table II) plus the swarm coefficients.
 
     Attributes
     ----------
@@ -382,7 +379,9 @@ class MOPSO(Solver):
 
     name: ClassVar[str] = "mopso"
     Options: ClassVar[type[SolverOptions]] = MOPSOOptions
-    _ARRAYS: ClassVar[tuple[str, ...]] = (
+    population_based: ClassVar[bool] = True
+    accepts_warm_start: ClassVar[bool] = True
+    STATE: ClassVar[tuple[str, ...]] = (
         "X",
         "counts",
         "V",
@@ -399,17 +398,20 @@ class MOPSO(Solver):
         "archive_crowding",
         "leaders",
     )
-    _INTS: ClassVar[tuple[str, ...]] = ("counts", "pbest_counts", "archive_counts", "leaders")
+    INT_STATE: ClassVar[tuple[str, ...]] = ("counts", "pbest_counts", "archive_counts", "leaders")
 
     def __init__(self, problem: SearchProblem, options: SolverOptions) -> None:
-        if not isinstance(options, MOPSOOptions):
-            options = MOPSOOptions(**options.to_dict())
         super().__init__(problem, options)
-        self.timings = {"evaluation_s": 0.0, "selection_s": 0.0, "variation_s": 0.0}
+        self.timings.update(selection_s=0.0, variation_s=0.0)
         lower = np.asarray(problem.block_lower, float)
         upper = np.asarray(problem.block_upper, float)
         self._bounds = (lower, upper)
         self._v_max = options.v_max_fraction * (upper - lower)
+
+    @property
+    def total_steps(self) -> int:
+        """The planned generations."""
+        return int(self.options.generations)
 
     # ------------------------------------------------------------------ generation
 
@@ -420,7 +422,7 @@ class MOPSO(Solver):
         self.X = np.array(X, float)
         self.counts = np.asarray(counts, np.int64).copy()
         self.V = np.where(self._active(self.counts)[..., None], 0.0, np.nan)
-        self.F, self.CV = self._timed_evaluate(self.X, self.counts)
+        self.F, self.CV = self.evaluate(self.X, self.counts)
         self.pbest_X, self.pbest_counts = self.X.copy(), self.counts.copy()
         self.pbest_F, self.pbest_CV = self.F.copy(), self.CV.copy()
         empty = np.zeros(0)
@@ -443,7 +445,7 @@ class MOPSO(Solver):
         self._fly(self.leaders)
         self._repair(self._mutate())
         t2 = time.perf_counter()
-        self.F, self.CV = self._timed_evaluate(self.X, self.counts)
+        self.F, self.CV = self.evaluate(self.X, self.counts)
         t3 = time.perf_counter()
         self._update_personal_bests()
         self._update_archive()
@@ -466,13 +468,6 @@ class MOPSO(Solver):
     def _active(self, counts: NDArray) -> NDArray[np.bool_]:
         """Active-block mask (P, n_max)."""
         return np.arange(self.problem.n_max)[None, :] < counts[:, None]
-
-    def _timed_evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
-        """Evaluate, adding the time to ``timings["evaluation_s"]``."""
-        t0 = time.perf_counter()
-        F, CV = self.evaluate(X, counts)
-        self.timings["evaluation_s"] += time.perf_counter() - t0
-        return np.asarray(F, float), np.asarray(CV, float).reshape(-1)
 
     def _fly(self, leaders: NDArray[np.int64]) -> None:
         """Velocity update with ANND-matched attractors, clamp and move (module step 2)."""
@@ -554,30 +549,3 @@ class MOPSO(Solver):
         self.archive_X, self.archive_counts = X[keep], counts[keep]
         self.archive_F, self.archive_CV = F[keep], CV[keep]
         self.archive_crowding = crowding_distance(self.archive_F)
-
-    # ------------------------------------------------------------------ checkpoints
-
-    def get_state(self) -> dict[str, Any]:
-        """Arrays, RNG state, counters, timings and history (a deep copy)."""
-        state: dict[str, Any] = {k: getattr(self, k).copy() for k in self._ARRAYS}
-        state.update(
-            rng_state=copy.deepcopy(self.rng.bit_generator.state),
-            generation=self.generation,
-            n_evaluations=self.n_evaluations,
-            timings=dict(self.timings),
-            history=copy.deepcopy(self.history),
-        )
-        return state
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`get_state` output."""
-        state = dict(state)
-        state.setdefault("leaders", np.full(len(state["counts"]), -1))  # older checkpoints
-        for k in self._ARRAYS:
-            arr = np.array(state[k])
-            setattr(self, k, arr.astype(np.int64) if k in self._INTS else arr.astype(float))
-        self.rng.bit_generator.state = copy.deepcopy(state["rng_state"])
-        self.generation = int(state["generation"])
-        self.n_evaluations = int(state["n_evaluations"])
-        self.timings = dict(state.get("timings", self.timings))
-        self.history = copy.deepcopy(list(state.get("history", [])))

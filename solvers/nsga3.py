@@ -46,14 +46,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.asdnsga2 import (
+from hapsmodel.solvers.base import SolverOptions
+from hapsmodel.solvers.genetic import (
+    GeneticOptions,
     GeneticSolver,
     SurvivalRule,
     binary_tournament,
     crossover_kinds,
     front_crowding,
 )
-from hapsmodel.solvers.base import SearchProblem, SolverOptions, register
+from hapsmodel.solvers.registry import register
+from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import fast_non_dominated_sort, fronts
 
 __all__ = [
@@ -72,8 +75,8 @@ _TINY = 1e-12  # smallest admissible intercept (after translation by the ideal p
 
 
 @dataclass(frozen=True)
-class NSGA3Options(SolverOptions):
-    """NSGA-III options: the shared ones plus the crossover assignment and reference points.
+class NSGA3Options(GeneticOptions):
+    """NSGA-III options: the genetic ones (Table II), crossover assignment, reference points.
 
     Attributes
     ----------
@@ -271,12 +274,12 @@ class NSGA3(GeneticSolver):
     rank, d_dec, rho : ndarray (N,)
         Front index, normalized decision crowding (per front) and perpendicular distance to
         the nearest reference line, besides the arrays and ``timings`` of
-        :class:`~hapsmodel.solvers.asdnsga2.GeneticSolver`.
+        :class:`~hapsmodel.solvers.genetic.GeneticSolver`.
     """
 
     name: ClassVar[str] = "nsga3"
     Options: ClassVar[type[SolverOptions]] = NSGA3Options
-    _ARRAYS: ClassVar[tuple[str, ...]] = ("X", "counts", "F", "CV", "rank", "d_dec", "rho")
+    STATE: ClassVar[tuple[str, ...]] = ("X", "counts", "F", "CV", "rank", "d_dec", "rho")
 
     def __init__(self, problem: SearchProblem, options: SolverOptions) -> None:
         super().__init__(problem, options)

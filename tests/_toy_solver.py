@@ -2,29 +2,42 @@
 
 It exists so the result files, the CLI, checkpoints and resume can be tested without the real
 metaheuristics. It draws from ``self.rng`` every generation (so a resume that lost the
-generator state would diverge), uses the shared mutation trigger sequence, and implements
-``get_state``/``set_state`` with arrays, a Generator, scalars and the history.
+generator state would diverge), uses the shared mutation trigger sequence, and checkpoints
+through the base class (``STATE``).
 
-:func:`install` registers it as ``TOY_NAME``; the test subprocesses do that through a
-``sitecustomize`` module (see ``tests/test_solve_cli.py``).
+:class:`ToyScan` is the other shape of solver the contract allows: not population-based and
+not generational. Each step evaluates one deterministic batch of configurations (a spiral of
+HAPS positions in the chart, one more HAPS per step) and keeps the best per count; it has
+options of its own and no ``pop_size`` or ``generations``.
+
+:func:`install` registers them as ``TOY_NAME``, ``TOY_WIDE_NAME`` and ``TOY_SCAN_NAME``; the
+test subprocesses do that through a ``sitecustomize`` module (see ``tests/test_solve_cli.py``).
+Nothing else in the package is touched to add them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.solvers import base
-from hapsmodel.solvers.base import Solver, initial_population, mutation_triggers, register
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.solvers import registry
+from hapsmodel.solvers.base import Solver, SolverOptions
+from hapsmodel.solvers.genetic import GeneticOptions
+from hapsmodel.solvers.population import initial_population, mutation_triggers
+from hapsmodel.solvers.registry import register
 
 __all__ = [
     "TOY_NAME",
+    "TOY_SCAN_NAME",
     "TOY_WIDE_NAME",
     "ToyRandomSearch",
+    "ToyScan",
     "ToyWideSearch",
     "install",
     "registered",
@@ -32,6 +45,7 @@ __all__ = [
 
 TOY_NAME = "toy-random"
 TOY_WIDE_NAME = "toy-wide"
+TOY_SCAN_NAME = "toy-scan"
 
 
 def _ranks(F: NDArray, CV: NDArray) -> NDArray[np.int64]:
@@ -62,7 +76,17 @@ class ToyRandomSearch(Solver):
     """Perturb random parents, change counts at random, keep the best ``pop_size``."""
 
     name = TOY_NAME
+    Options: ClassVar[type[SolverOptions]] = GeneticOptions
+    population_based = True
+    accepts_warm_start = True
+    STATE = ("X", "counts", "F", "CV")
+    INT_STATE = ("counts",)
     step_size: float = 0.2
+
+    @property
+    def total_steps(self) -> int:
+        """The planned generations."""
+        return int(self.options.generations)
 
     def initialize(self, X: NDArray | None = None, counts: NDArray | None = None) -> None:
         """Evaluate the given (shared) population, or draw one."""
@@ -71,7 +95,6 @@ class ToyRandomSearch(Solver):
         self.X, self.counts = np.array(X, float), np.array(counts, np.int64)
         self.initial = (self.X.copy(), self.counts.copy())
         self.F, self.CV = self.evaluate(self.X, self.counts)
-        self.timings = {"evaluation_s": 0.0, "selection_s": 0.0, "variation_s": 0.0}
 
     def step(self) -> None:
         """One generation."""
@@ -102,29 +125,6 @@ class ToyRandomSearch(Solver):
         sel = first[np.sort(unique)]
         return self.X[sel], self.counts[sel], self.F[sel], self.CV[sel]
 
-    def get_state(self) -> dict[str, Any]:
-        """Arrays, the generator, counters and the history."""
-        return {
-            "X": self.X.copy(),
-            "counts": self.counts.copy(),
-            "F": self.F.copy(),
-            "CV": self.CV.copy(),
-            "rng": self.rng,
-            "generation": self.generation,
-            "n_evaluations": self.n_evaluations,
-            "history": list(self.history),
-        }
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`get_state` output."""
-        self.X, self.counts = state["X"], state["counts"]
-        self.F, self.CV = state["F"], state["CV"]
-        self.rng = state["rng"]
-        self.generation = state["generation"]
-        self.n_evaluations = state["n_evaluations"]
-        self.history = list(state["history"])
-        self.timings = {"evaluation_s": 0.0, "selection_s": 0.0, "variation_s": 0.0}
-
 
 class ToyWideSearch(ToyRandomSearch):
     """The same search with larger steps (a second solver for side-by-side runs)."""
@@ -133,19 +133,78 @@ class ToyWideSearch(ToyRandomSearch):
     step_size = 0.6
 
 
+@dataclass(frozen=True)
+class ToyScanOptions(SolverOptions):
+    """Options of :class:`ToyScan`: the points per step."""
+
+    points_per_step: int = 24
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if int(self.points_per_step) < 1:
+            raise InvalidInputError(f"points_per_step must be >= 1, got {self.points_per_step}")
+
+
+class ToyScan(Solver):
+    """Step ``k`` (1-based) evaluates ``points_per_step`` configurations of ``n_min + k - 1``
+    HAPS spread on a spiral of the chart, keeping the best (feasible first) per count."""
+
+    name = TOY_SCAN_NAME
+    Options: ClassVar[type[SolverOptions]] = ToyScanOptions
+    STATE = ("X", "counts", "F", "CV")
+    INT_STATE = ("counts",)
+
+    @property
+    def total_steps(self) -> int:
+        """One step per HAPS count."""
+        return self.problem.n_max - self.problem.n_min + 1
+
+    def initialize(self, X: NDArray | None = None, counts: NDArray | None = None) -> None:
+        """Start with an empty set of bests."""
+        p = self.problem
+        self.X = np.zeros((0, p.n_max, p.block_dim))
+        self.counts = np.zeros(0, np.int64)
+        self.F = np.zeros((0, p.n_obj))
+        self.CV = np.zeros(0)
+
+    def step(self) -> None:
+        """Evaluate the next count's spiral and keep its best configuration."""
+        p, k = self.problem, int(self.options.points_per_step)
+        n = p.n_min + self.generation
+        t = (np.arange(k)[:, None] * n + np.arange(n)[None, :]) * 2.399963  # golden angle
+        radius = np.sqrt((np.arange(k * n).reshape(k, n) + 0.5) / (k * n))
+        X = np.full((k, p.n_max, p.block_dim), np.nan)
+        X[:, :n] = np.stack([radius * np.sin(t), radius * np.cos(t), 0.5 + 0 * t], axis=-1)
+        counts = np.full(k, n, np.int64)
+        X = p.repair(X, counts)
+        F, CV = self.evaluate(X, counts)
+        best = int(np.lexsort((F[:, 0], CV))[0])
+        self.X = np.concatenate([self.X, X[best : best + 1]])
+        self.counts = np.concatenate([self.counts, counts[best : best + 1]])
+        self.F = np.concatenate([self.F, F[best : best + 1]])
+        self.CV = np.concatenate([self.CV, CV[best : best + 1]])
+        self.generation += 1
+
+    def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """The non-dominated bests so far."""
+        keep = np.flatnonzero(_ranks(self.F, self.CV) == 0)
+        return self.X[keep], self.counts[keep], self.F[keep], self.CV[keep]
+
+
 def install() -> None:
     """Register the toy solvers for good (in test subprocesses)."""
     register(ToyRandomSearch)
     register(ToyWideSearch)
+    register(ToyScan)
 
 
 @contextmanager
 def registered() -> Iterator[None]:
     """The toy solvers registered inside the block only (the registry is restored after)."""
-    saved = dict(base._REGISTRY)
+    saved = dict(registry._REGISTRY)
     install()
     try:
         yield
     finally:
-        base._REGISTRY.clear()
-        base._REGISTRY.update(saved)
+        registry._REGISTRY.clear()
+        registry._REGISTRY.update(saved)

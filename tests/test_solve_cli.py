@@ -23,22 +23,17 @@ from typing import Any
 import h5py
 import numpy as np
 import pytest
-from _toy_solver import TOY_NAME, TOY_WIDE_NAME, registered
+from _toy_solver import TOY_NAME, TOY_SCAN_NAME, TOY_WIDE_NAME, registered
 
 from hapsmodel import PlacementProblem, Scenario
 from hapsmodel.cli import main
 from hapsmodel.exceptions import DataFileError
-from hapsmodel.results import read_results, write_results
-from hapsmodel.solvers.base import available_solvers
+from hapsmodel.result import ResultFile, read_results, write_results
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 DEMO_H5 = REPO / "scenarios" / "demo.h5"
 TINY = ["--generations", "3", "--pop-size", "8"]
-needs_real = pytest.mark.skipif(
-    "asdnsga2" not in available_solvers(),
-    reason="the real metaheuristics (asdnsga2, nsga3, mopso) are not registered yet",
-)
 SITECUSTOMIZE = f"""
 import os, sys, time
 sys.path.insert(0, {str(TESTS)!r})
@@ -46,7 +41,7 @@ import _toy_solver
 _toy_solver.install()
 _delay_s = float(os.environ.get("HAPSMODEL_TEST_EVAL_SLEEP_S") or 0)
 if _delay_s:
-    from hapsmodel.solvers.base import HapsSearchProblem
+    from hapsmodel.solvers.search import HapsSearchProblem
     _evaluate = HapsSearchProblem.evaluate
     def _slow_evaluate(self, X, counts):
         time.sleep(_delay_s)
@@ -69,15 +64,15 @@ def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]
     return int(exit_info.value.code), out.out, out.err
 
 
-def _same_run(a: dict[str, Any], b: dict[str, Any]) -> None:
-    """Two read_results outputs hold bit-identical runs (wall times excluded)."""
-    assert a["solvers"] == b["solvers"] and a["generation"] == b["generation"]
-    for name in a["solvers"]:
-        ra, rb = a["results"][name], b["results"][name]
+def _same_run(a: ResultFile, b: ResultFile) -> None:
+    """Two result files hold bit-identical runs (wall times excluded)."""
+    assert a.solvers == b.solvers and a.generation == b.generation
+    for name in a.solvers:
+        ra, rb = a.results[name], b.results[name]
         for key in ("X", "counts", "F", "CV"):
             assert np.array_equal(getattr(ra, key), getattr(rb, key), equal_nan=True), key
         for key in ("az_deg", "el_deg", "alt_m", "ecef_m"):
-            assert np.array_equal(a["pareto"][name][key], b["pareto"][name][key], equal_nan=True)
+            assert np.array_equal(ra.positions[key], rb.positions[key], equal_nan=True)
         assert (ra.elite, ra.n_evaluations, ra.generation) == (
             rb.elite,
             rb.n_evaluations,
@@ -99,8 +94,8 @@ def test_solve_prints_the_pareto_table_and_elites_then_info(
     )  # fmt: skip
     assert code == 0, stderr
     info = read_results(out)
-    assert info["status"] == "completed" and info["solvers"] == [TOY_NAME, TOY_WIDE_NAME]
-    assert info["seed"] == 3 and info["problem"]["threshold_m"] == 25.0
+    assert info.status == "completed" and info.solvers == [TOY_NAME, TOY_WIDE_NAME]
+    assert info.seed == 3 and info.problem["threshold_m"] == 25.0
     assert f"wrote {out}" in stdout
     lines = stdout.splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("HAPS"))
@@ -108,27 +103,41 @@ def test_solve_prints_the_pareto_table_and_elites_then_info(
     rows = [line.split() for line in lines[header + 1 : header + 9]]
     assert [int(r[0]) for r in rows] == list(range(1, 9))
     for column, name in enumerate([TOY_NAME, TOY_WIDE_NAME], start=1):
-        pareto = info["pareto"][name]
+        result = info.results[name]
         for n, row in enumerate(rows, start=1):
-            sel = pareto["count"] == n
+            sel = (result.counts == n) & result.feasible
             cell = row[column].rstrip("*")
-            assert cell == ("-" if not sel.any() else f"{pareto['avg_peb_m'][sel].min():.3f}")
-        elite = info["elite"][name]
-        verdict = "meets tau 25 m" if elite["meets_threshold"] else "FLAGGED"
-        title = (
-            f"elite {name}: {elite['count']} HAPS, avg PEB {elite['avg_peb_m']:.3f} m, {verdict}"
-        )
+            assert cell == ("-" if not sel.any() else f"{result.F[sel, 0].min():.3f}")
+        elite = result.configuration(result.elite.index)
+        verdict = "meets tau 25 m" if result.elite.meets_threshold else "FLAGGED"
+        title = f"elite {name}: {elite.count} HAPS, avg PEB {elite.avg_peb_m:.3f} m, {verdict}"
         assert title in stdout
-        assert f"az {elite['az_deg'][0]:7.2f} deg, el {elite['el_deg'][0]:6.2f} deg" in stdout
+        assert f"az {elite.az_deg[0]:7.2f} deg, el {elite.el_deg[0]:6.2f} deg" in stdout
+        assert f"alt {elite.alt_m[0]:8.1f} m" in stdout
     assert TOY_NAME in stderr and "3/3" in stderr  # the progress bars
     code, summary, _ = _run(capsys, "info", out)
-    assert code == 0 and "completed, generation 3 of 3" in summary
+    assert code == 0 and "completed, step 3 of 3" in summary
     assert lines[header] in summary and "seed 3, population 8" in summary
     code, text, _ = _run(capsys, "info", out, "--json")
     data = json.loads(text)
     assert data["kind"] == "result" and data["solvers"] == [TOY_NAME, TOY_WIDE_NAME]
-    assert data["elites"][TOY_NAME]["count"] == info["elite"][TOY_NAME]["count"]
+    assert data["elites"][TOY_NAME]["count"] == info.results[TOY_NAME].elite.n_haps
     assert len(data["pareto_best_peb_m"][TOY_NAME]) == 8
+
+
+def test_a_non_generational_solver_runs_through_solve_and_info(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "scan.h5"
+    code, stdout, stderr = _run(capsys, "solve", DEMO_H5, "--solver", TOY_SCAN_NAME, "-o", out)
+    assert code == 0, stderr
+    result = read_results(out).results[TOY_SCAN_NAME]
+    assert result.generation == 8 and result.n_evaluations == 8 * 24
+    assert f"elite {TOY_SCAN_NAME}: {result.elite.n_haps} HAPS" in stdout
+    assert "8/8" in stderr  # its progress bar, sized by the solver's own step count
+    code, summary, _ = _run(capsys, "info", out)
+    assert code == 0 and f"{TOY_SCAN_NAME}      8          192" in summary
+    assert "population -" in summary
 
 
 def test_default_output_is_named_after_the_scenario(
@@ -137,7 +146,7 @@ def test_default_output_is_named_after_the_scenario(
     monkeypatch.chdir(tmp_path)
     code, _, stderr = _run(capsys, "solve", DEMO_H5, "--solver", TOY_NAME, *TINY)
     assert code == 0, stderr
-    assert read_results(tmp_path / "demo_result.h5")["results"][TOY_NAME].generation == 3
+    assert read_results(tmp_path / "demo_result.h5").results[TOY_NAME].generation == 3
     before = (tmp_path / "demo_result.h5").read_bytes()
     code, _, stderr = _run(capsys, "solve", DEMO_H5, "--solver", TOY_NAME, *TINY)
     assert code == 2 and "--overwrite" in stderr
@@ -145,7 +154,7 @@ def test_default_output_is_named_after_the_scenario(
     code, _, stderr = _run(
         capsys, "solve", DEMO_H5, "--solver", TOY_NAME, *TINY, "--overwrite", "--seed", "9"
     )
-    assert code == 0 and read_results(tmp_path / "demo_result.h5")["seed"] == 9
+    assert code == 0 and read_results(tmp_path / "demo_result.h5").seed == 9
 
 
 def test_resume_extends_a_finished_run_exactly(
@@ -183,30 +192,26 @@ def finished(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def _bad_cases(tmp: Path, finished: Path) -> list[tuple[list[Any], str]]:
     no_state = tmp / "nostate.h5"
     info = read_results(finished)
-    write_results(no_state, info["results"], DEMO_H5, PlacementProblem(Scenario.load(DEMO_H5)))
+    write_results(no_state, info.results, DEMO_H5, PlacementProblem(Scenario.load(DEMO_H5)))
     return [
         (["--solver", "nope"], f"unknown solver 'nope'; choose one of .*{TOY_NAME}"),
-        (["--solver", TOY_NAME, "--generations", "0"], "--generations must be >= 1, got 0"),
-        (
-            ["--solver", TOY_NAME, "--pop-size", "7"],
-            "--pop-size must be an even number >= 4, got 7",
-        ),
-        (
-            ["--solver", TOY_NAME, "--pop-size", "2"],
-            "--pop-size must be an even number >= 4, got 2",
-        ),
+        (["--solver", TOY_NAME, "--generations", "0"], "generations must be >= 1, got 0"),
+        (["--solver", TOY_NAME, "--pop-size", "7"], "pop_size must be an even number >= 4, got 7"),
+        (["--solver", TOY_NAME, "--pop-size", "2"], "pop_size must be >= 4, got 2"),
+        (["--solver", TOY_NAME, "--seed", "-1"], "seed must lie in 0..2"),
         (
             ["--solver", TOY_NAME, "--n-min", "5", "--n-max", "3"],
-            r"--n-min \(5\) must not exceed --n-max \(3\)",
+            r"1 <= n_min <= n_max, got n_min=5, n_max=3",
         ),
-        (
-            ["--solver", TOY_NAME, "--n-min", "9"],
-            r"--n-min \(9\) must not exceed the scenario's n_max \(8\)",
-        ),
-        (["--solver", TOY_NAME, "--n-min", "0"], "--n-min must be >= 1"),
-        (["--solver", TOY_NAME, "--threshold-m", "-1"], "--threshold-m must be a positive"),
+        (["--solver", TOY_NAME, "--n-min", "9"], r"1 <= n_min <= n_max, got n_min=9, n_max=8"),
+        (["--solver", TOY_NAME, "--n-min", "0"], "got n_min=0"),
+        (["--solver", TOY_NAME, "--threshold-m", "-1"], "threshold_m must be a positive"),
         (["--solver", TOY_NAME, "--errors", "foggy"], "unknown error preset 'foggy'"),
-        (["--solver", TOY_NAME, "--checkpoint-every", "-1"], "--checkpoint-every must be >= 0"),
+        (["--solver", TOY_NAME, "--checkpoint-every", "-1"], "checkpoint_every must be >= 0"),
+        (
+            ["--solver", TOY_SCAN_NAME, "--pop-size", "8"],
+            r"unknown option\(s\) pop_size for solver\(s\) toy-scan",
+        ),
         (["--solver", TOY_NAME, "--solver", TOY_NAME], "named twice"),
         (["--solver", TOY_NAME, "-o", tmp / "nodir" / "r.h5"], "does not exist; create it first"),
         (["--resume", tmp / "missing.h5"], "result file .*missing.h5 does not exist"),
@@ -218,7 +223,7 @@ def _bad_cases(tmp: Path, finished: Path) -> list[tuple[list[Any], str]]:
         ),
         (["--resume", finished, "--solver", TOY_WIDE_NAME], "--solver toy-wide differs"),
         (["--resume", finished, "--n-max", "4"], "--n-max 4 differs"),
-        (["--resume", finished, "--generations", "2"], "fewer than the 3 generations"),
+        (["--resume", finished, "--generations", "2"], "beyond the 2 generations asked for"),
     ]
 
 
@@ -249,7 +254,7 @@ def test_resume_with_a_result_of_another_scenario(
     before = finished.read_bytes()
     code, _, stderr = _run(capsys, "solve", other, "--resume", finished)
     assert code == 2 and stderr.count("\n") == 1
-    sha = read_results(finished)["scenario"]["sha256"]
+    sha = read_results(finished).scenario_sha256
     assert f"result file {finished} was made for scenario demo.h5 (sha256 {sha[:16]}" in stderr
     assert f"not {other} (sha256" in stderr
     assert finished.read_bytes() == before
@@ -281,7 +286,9 @@ def _env(tmp_path: Path, delay_s: float) -> dict[str, str]:
     return env
 
 
-def _wait_for_checkpoint(process: subprocess.Popen[str], path: Path, generation: int) -> dict:
+def _wait_for_checkpoint(
+    process: subprocess.Popen[str], path: Path, generation: int
+) -> ResultFile:
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         assert process.poll() is None, process.communicate()
@@ -289,13 +296,15 @@ def _wait_for_checkpoint(process: subprocess.Popen[str], path: Path, generation:
             info = read_results(path)
         except DataFileError:
             info = None
-        if info is not None and info["generation"] >= generation:
+        if info is not None and info.generation >= generation:
             return info
         time.sleep(0.02)
     raise AssertionError("no checkpoint appeared")
 
 
-def _kill_then_resume(tmp_path: Path, solvers: list[str], delay_s: float) -> tuple[Path, dict]:
+def _kill_then_resume(
+    tmp_path: Path, solvers: list[str], delay_s: float
+) -> tuple[Path, ResultFile]:
     path = tmp_path / "tmp.h5"
     args = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5)]
     for name in solvers:
@@ -313,8 +322,8 @@ def _kill_then_resume(tmp_path: Path, solvers: list[str], delay_s: float) -> tup
             process.kill()
     assert process.returncode == -signal.SIGKILL
     after_kill = read_results(path)  # intact despite the kill
-    assert after_kill["status"] == "running" and 2 <= after_kill["generation"] < 6
-    assert after_kill["generation"] % 2 == 0 and seen["generation"] >= 2
+    assert after_kill.status == "running" and 2 <= after_kill.generation < 6
+    assert after_kill.generation % 2 == 0 and seen.generation >= 2
     resumed = subprocess.run(
         [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), "--resume", str(path)],
         env=_env(tmp_path, 0.0),
@@ -340,13 +349,13 @@ def test_killed_run_resumes_bit_identically(
     )
     assert code == 0, stderr
     resumed = read_results(path)
-    assert resumed["status"] == "completed" and resumed["generation"] == 6
+    assert resumed.status == "completed" and resumed.generation == 6
     _same_run(resumed, read_results(straight))
     # the generations before the kill were not recomputed: their wall times are the recorded ones
-    k = after_kill["generation"]
+    k = after_kill.generation
     for name in solvers:
-        before = [e["runtime_s"] for e in after_kill["results"][name].history]
-        assert [e["runtime_s"] for e in resumed["results"][name].history[:k]] == before
+        before = [e["runtime_s"] for e in after_kill.results[name].history]
+        assert [e["runtime_s"] for e in resumed.results[name].history[:k]] == before
 
 
 def test_ctrl_c_in_the_cli_saves_and_says_how_to_resume(tmp_path: Path) -> None:
@@ -365,12 +374,11 @@ def test_ctrl_c_in_the_cli_saves_and_says_how_to_resume(tmp_path: Path) -> None:
             process.kill()
     assert process.returncode == 130
     info = read_results(path)
-    assert info["status"] == "interrupted" and 1 <= info["generation"] < 50
-    assert f"interrupted after generation {info['generation']} of 50" in stderr
+    assert info.status == "interrupted" and 1 <= info.generation < 50
+    assert f"interrupted after step {info.generation};" in stderr
     assert f"--resume {path}" in stderr and "Traceback" not in stderr
 
 
-@needs_real
 def test_real_solvers_by_default_and_killed_run_resumes_bit_identically(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -382,6 +390,6 @@ def test_real_solvers_by_default_and_killed_run_resumes_bit_identically(
     )
     assert code == 0, stderr
     info = read_results(straight)
-    assert info["solvers"] == real
+    assert info.solvers == real
     _same_run(read_results(path), info)
     assert all(f"elite {name}:" in stdout for name in real)

@@ -28,18 +28,16 @@ import h5py
 import numpy as np
 
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.files.hdf5 import FormatError, attr, text
 
 __all__ = [
     "BIT_GENERATORS",
     "ENCODING_ATTR",
     "RESERVED_ATTRS",
-    "StateFormatError",
-    "attr",
     "dumps",
     "from_json",
     "loads",
     "read_state_group",
-    "text",
     "to_json",
     "write_state",
 ]
@@ -47,17 +45,13 @@ __all__ = [
 ENCODING_ATTR = "hapsmodel_encoding"
 """Group attribute (JSON object) naming how every state item is stored."""
 
-RESERVED_ATTRS: tuple[str, ...] = (ENCODING_ATTR, "hapsmodel_driver")
+RESERVED_ATTRS: tuple[str, ...] = (ENCODING_ATTR,)
 """Attribute names of a state group that state keys may not use."""
 
 BIT_GENERATORS: tuple[str, ...] = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 """Bit generators a stored Generator may name."""
 
 _INT64 = np.iinfo(np.int64)
-
-
-class StateFormatError(Exception):
-    """Stored content that breaks the format; the caller adds the file name and the fix."""
 
 
 def to_json(value: Any, where: str) -> Any:
@@ -133,7 +127,7 @@ def _generator(state: Any) -> np.random.Generator:
     """A Generator in exactly the recorded bit-generator state."""
     name = state.get("bit_generator") if isinstance(state, dict) else None
     if name not in BIT_GENERATORS:
-        raise StateFormatError(
+        raise FormatError(
             f"a stored random generator names the bit generator {name!r}; expected one of "
             f"{', '.join(BIT_GENERATORS)}"
         )
@@ -141,7 +135,7 @@ def _generator(state: Any) -> np.random.Generator:
     try:
         bit_generator.state = state
     except (TypeError, ValueError, KeyError) as err:
-        raise StateFormatError(
+        raise FormatError(
             f"a stored {name} random-generator state is invalid ({err})"
         ) from None
     return np.random.Generator(bit_generator)
@@ -153,15 +147,15 @@ def dumps(value: Any, where: str) -> str:
 
 
 def loads(text: Any, where: str) -> Any:
-    """The value of tagged-JSON text; StateFormatError naming ``where`` if it is not that."""
+    """The value of tagged-JSON text; FormatError naming ``where`` if it is not that."""
     if isinstance(text, bytes | np.bytes_):
         text = text.decode("utf-8", "replace")
     if not isinstance(text, str):
-        raise StateFormatError(f"{where} must be a JSON string, got {type(text).__name__}")
+        raise FormatError(f"{where} must be a JSON string, got {type(text).__name__}")
     try:
         return from_json(json.loads(text))
     except (json.JSONDecodeError, TypeError, ValueError) as err:
-        raise StateFormatError(f"{where} is not valid JSON of hapsmodel ({err})") from None
+        raise FormatError(f"{where} is not valid JSON of hapsmodel ({err})") from None
 
 
 def _has_array(value: Any) -> bool:
@@ -231,12 +225,12 @@ def read_state_group(group: h5py.Group) -> dict[str, Any]:
 
     Raises
     ------
-    StateFormatError
+    FormatError
         If an item, the encoding attribute or a stored generator is missing or malformed.
     """
     encoding = loads(attr(group, ENCODING_ATTR), f"attribute `{ENCODING_ATTR}` of {group.name}")
     if not isinstance(encoding, dict):
-        raise StateFormatError(f"attribute `{ENCODING_ATTR}` of {group.name} must be a JSON object")
+        raise FormatError(f"attribute `{ENCODING_ATTR}` of {group.name} must be a JSON object")
     state: dict[str, Any] = {}
     for key, how in encoding.items():
         where = f"{group.name}/{key}"
@@ -244,7 +238,7 @@ def read_state_group(group: h5py.Group) -> dict[str, Any]:
             item = group.get(key)
             wanted = h5py.Group if how == "group" else h5py.Dataset
             if not isinstance(item, wanted):
-                raise StateFormatError(f"{where} is missing")
+                raise FormatError(f"{where} is missing")
             if how == "array":
                 state[key] = item[()]
             elif how == "str_array":
@@ -268,21 +262,5 @@ def read_state_group(group: h5py.Group) -> dict[str, Any]:
         elif how == "numpy_scalar":
             state[key] = value
         else:
-            raise StateFormatError(f"{where} has the unknown encoding {how!r}")
+            raise FormatError(f"{where} has the unknown encoding {how!r}")
     return state
-
-
-def attr(group: h5py.Group, name: str) -> Any:
-    """Attribute ``name`` of ``group``, or a StateFormatError naming it."""
-    if name not in group.attrs:
-        raise StateFormatError(f"attribute `{name}` of {group.name} is missing")
-    return group.attrs[name]
-
-
-def text(value: Any, where: str) -> str:
-    """``value`` as a str (bytes decoded as UTF-8), or a StateFormatError naming ``where``."""
-    if isinstance(value, bytes | np.bytes_):
-        value = value.decode("utf-8", "replace")
-    if not isinstance(value, str):
-        raise StateFormatError(f"{where} must be a string, got {value!r}")
-    return value

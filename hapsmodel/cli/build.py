@@ -1,0 +1,158 @@
+"""``hapsmodel build``: a scenario file from a TOML spec and/or options."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from hapsmodel.build import build_scenario
+from hapsmodel.cli.common import check_output, stderr_console
+from hapsmodel.spec import BuildSpec, load_spec
+from hapsmodel.summaries import format_scenario_summary, scenario_summary
+
+__all__ = ["build"]
+
+
+def _parse_center(
+    _ctx: click.Context, _param: click.Parameter, value: str | None
+) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    try:
+        lat_deg, lon_deg = (float(part) for part in value.split(","))
+    except ValueError:
+        raise click.BadParameter(
+            f"{value!r} is not LAT,LON in degrees, e.g. 40.706,-74.009"
+        ) from None
+    if not -90.0 <= lat_deg <= 90.0:
+        raise click.BadParameter(f"latitude {lat_deg} is outside [-90, 90]; give LAT,LON")
+    return lat_deg, lon_deg
+
+
+_BUILD_OPTIONS = [
+    click.option("--name", help="Scenario name recorded in the file."),
+    click.option("--buildings", type=click.Path(dir_okay=False), help="GeoJSON footprints."),
+    click.option("--height-field", help="Feature property holding the building height."),
+    click.option("--height-unit", type=click.Choice(["m", "ft"]), help="Unit of the heights."),
+    click.option("--base-field", help="Feature property holding the ground elevation."),
+    click.option("--base-unit", type=click.Choice(["m", "ft"]), help="Unit of the base field."),
+    click.option("--osm", type=click.Path(dir_okay=False), help="OpenStreetMap .osm/.osm.pbf."),
+    click.option("--synthetic", metavar="PRESET", help="Synthetic city preset."),
+    click.option(
+        "--center",
+        callback=_parse_center,
+        metavar="LAT,LON",
+        help="Center of a synthetic city and of the receiver extent.",
+    ),
+    click.option("--seed", type=int, help="Seed of the synthetic city."),
+    click.option("--city-extent-m", type=float, help="Side of a synthetic city (m)."),
+    click.option(
+        "--receivers",
+        type=click.Choice(["grid", "osm", "sites"]),
+        help="Street receivers: open-space grid, OSM street nodes, or a sites CSV.",
+    ),
+    click.option("--grid-spacing-m", type=float, help="Grid receiver spacing (default 5 m)."),
+    click.option(
+        "--receiver-extent-m",
+        type=float,
+        help="Only place receivers in a square of this side around --center.",
+    ),
+    click.option("--antenna-height-m", type=float, help="Antenna above ground (default 1.5)."),
+    click.option("--sites", type=click.Path(dir_okay=False), help="CSV of receiver sites."),
+    click.option("--tle", type=click.Path(dir_okay=False), help="GPS TLE file."),
+    click.option(
+        "--nominal-gps",
+        is_flag=True,
+        default=None,
+        help="Use the nominal 24-slot GPS constellation.",
+    ),
+    click.option("--start", metavar="ISO8601", help="First epoch (UTC)."),
+    click.option("--errors", metavar="PRESET", help="Error-model preset (default baseline)."),
+    click.option("--skyline-threshold-deg", type=float, help="ROI threshold (default 50)."),
+    click.option("--worst", "n_worst", type=int, help="Snapshots kept (default 10)."),
+]
+
+
+def _with_build_options(fn):  # type: ignore[no-untyped-def]
+    for option in reversed(_BUILD_OPTIONS):
+        fn = option(fn)
+    return fn
+
+
+_SETTINGS_OPTIONS = ("skyline_threshold_deg", "n_worst")
+
+
+def _spec_from(spec_file: str | None, options: dict[str, Any]) -> BuildSpec:
+    """The spec file's values (or the defaults), overridden by the options that were given."""
+    spec = load_spec(spec_file) if spec_file else BuildSpec()
+    given = {k: v for k, v in options.items() if v is not None}
+    settings = {k: given.pop(k) for k in _SETTINGS_OPTIONS if k in given}
+    if settings:
+        given["settings"] = replace(spec.settings, **settings)
+    for name in ("buildings", "osm", "sites", "tle"):
+        if name in given:
+            given[name] = str(Path(given[name]).resolve())
+    reset: dict[str, Any] = {}
+    if {"buildings", "osm", "synthetic"} & set(given):  # a city source on the command line
+        reset.update(buildings=None, osm=None, synthetic=None)
+    if {"tle", "nominal_gps"} & set(given):  # an orbit source on the command line
+        reset.update(tle=None, nominal_gps=False)
+    return replace(spec, **{**reset, **given}).validate()
+
+
+def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: dict) -> None:
+    """Build, write atomically, print the summary."""
+    spec = _spec_from(spec_file, dict(options))
+    if spec.name == BuildSpec().name:  # no name given: call it after the output file
+        spec = replace(spec, name=output.stem)
+    inputs = (spec_file, spec.buildings, spec.osm, spec.sites, spec.tle)
+    check_output(output, inputs, overwrite)
+    checkpoint = output.with_name(output.name + ".masks-partial.npz")
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, transient=False, console=stderr_console()) as bar:
+        tasks: dict[str, Any] = {}
+
+        def progress(stage: str, advance: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.advance(tasks[stage], advance)
+
+        try:
+            scenario = build_scenario(spec, progress=progress, checkpoint=checkpoint)
+        except KeyboardInterrupt:
+            bar.stop()
+            if checkpoint.exists():
+                click.echo(
+                    f"interrupted: finished skyline masks are kept in {checkpoint}; run "
+                    "the same command again to resume",
+                    err=True,
+                )
+            raise
+    scenario.save(output)
+    click.echo(f"wrote {output}")
+    click.echo(format_scenario_summary(scenario_summary(scenario)))
+
+
+@click.command()
+@click.argument("spec_file", required=False, type=click.Path(dir_okay=False))
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Scenario file to write (.h5).",
+)
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@_with_build_options
+def build(spec_file: str | None, output: str, overwrite: bool, **options: object) -> None:
+    """Build a scenario file from a TOML SPEC_FILE and/or options (options win)."""
+    _run_build(spec_file, Path(output), overwrite, options)

@@ -1,0 +1,50 @@
+"""``hapsmodel evaluate``: average PEB, day statistics, GDOP and constraints of a configuration."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from hapsmodel.cli.common import echo_summary
+from hapsmodel.scenario import Scenario
+from hapsmodel.summaries import evaluation_report, format_evaluation
+
+__all__ = ["evaluate"]
+
+
+def _parse_haps(
+    _ctx: click.Context, _param: click.Parameter, values: tuple[str, ...]
+) -> list[tuple[float, float, float]]:
+    out = []
+    for value in values:
+        try:
+            az_deg, el_deg, alt_m = (float(part) for part in value.split(","))
+        except ValueError:
+            raise click.BadParameter(
+                f"{value!r} is not AZ_DEG,EL_DEG,ALT_M (three numbers), e.g. 120,45,20000"
+            ) from None
+        out.append((az_deg, el_deg, alt_m))
+    return out
+
+
+@click.command()
+@click.argument("scenario_file", type=click.Path(dir_okay=False))
+@click.option(
+    "--haps",
+    multiple=True,
+    callback=_parse_haps,
+    metavar="AZ_DEG,EL_DEG,ALT_M",
+    help="A HAPS seen from the region center, altitude in metres (repeat for several).",
+)
+@click.option("--errors", metavar="PRESET", help="Error-model preset (default: the scenario's).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def evaluate(
+    scenario_file: str, haps: list[tuple[float, float, float]], errors: str | None, as_json: bool
+) -> None:
+    """Average PEB, day statistics, GDOP and constraint check of a HAPS configuration.
+
+    Without --haps it reports the satellites alone.
+    """
+    report = evaluation_report(Scenario.load(Path(scenario_file)), haps, errors)
+    echo_summary(report, as_json, format_evaluation)

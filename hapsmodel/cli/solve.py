@@ -1,0 +1,303 @@
+"""``hapsmodel solve``: run solvers side by side with progress, checkpoints, Ctrl-C and resume.
+
+The library's run loop (:func:`hapsmodel.solvers.run`) does the work; this command turns its
+callbacks into a progress bar per solver, result-file checkpoints
+(:func:`hapsmodel.result.write_results`) and a Ctrl-C handler that finishes the current
+round, saves, and says how to continue.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import click
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from hapsmodel.cli.common import check_output, stderr_console
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.files.hdf5 import file_sha256
+from hapsmodel.files.result_file import read_states
+from hapsmodel.problem import PlacementProblem
+from hapsmodel.ranging import preset
+from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
+from hapsmodel.scenario import Scenario
+from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, run
+from hapsmodel.solvers.genetic import whole_number
+from hapsmodel.solvers.run import check_resumable, solver_options
+from hapsmodel.summaries import format_result_summary, result_summary
+
+__all__ = ["solve"]
+
+_DEFAULT_CHECKPOINT_EVERY = 10
+
+
+@dataclass
+class _Plan:
+    """Everything a solve needs, checked before anything runs or is written."""
+
+    scenario_path: Path
+    problem: PlacementProblem
+    names: list[str]
+    options: dict[str, Any]
+    output: Path
+    checkpoint_every: int
+    resume: Checkpoint | None = None
+
+
+def _plan_new(
+    scenario_path: Path, given: dict[str, Any], output: Path | None, overwrite: bool
+) -> _Plan:
+    names = list(given["solvers"]) or list(DEFAULT_SOLVERS)
+    common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
+    options = solver_options(names, common)
+    every = given["checkpoint_every"]
+    every = _DEFAULT_CHECKPOINT_EVERY if every is None else every
+    whole_number("checkpoint_every", every, 0)
+    problem = PlacementProblem(
+        Scenario.load(scenario_path),
+        n_haps=(given["n_min"], given["n_max"]),
+        errors=given["errors"],
+        threshold_m=given["threshold_m"],
+    )
+    output = output or Path.cwd() / f"{scenario_path.stem}_result.h5"
+    hint = f", or --resume {output} to continue the run it holds"
+    check_output(output, [scenario_path], overwrite, hint)
+    return _Plan(scenario_path, problem, names, options, output, every)
+
+
+def _conflict(flag: str, given: Any, recorded: Any) -> InvalidInputError:
+    return InvalidInputError(
+        f"{flag} {given} differs from the run being resumed ({recorded}); a resumed run keeps "
+        f"its recorded settings: drop {flag}, or start a new run with -o NEW.h5"
+    )
+
+
+def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
+    names = recorded.solvers
+    if given["solvers"] and list(given["solvers"]) != names:
+        raise _conflict("--solver", " ".join(given["solvers"]), " ".join(names))
+    first = recorded.results[names[0]].options
+    for key, flag in (("pop_size", "--pop-size"), ("seed", "--seed")):
+        if given[key] is not None and given[key] != first.get(key):
+            raise _conflict(flag, given[key], first.get(key))
+    settings = recorded.problem
+    for key, flag in (("n_min", "--n-min"), ("n_max", "--n-max"), ("threshold_m", "--threshold-m")):
+        if given[key] is not None and given[key] != settings[key]:
+            raise _conflict(flag, given[key], settings[key])
+    if given["errors"] is not None and preset(given["errors"]).to_dict() != settings["errors"]:
+        raise _conflict("--errors", given["errors"], settings["errors"]["name"])
+
+
+def _plan_resume(
+    scenario_path: Path, given: dict[str, Any], output: Path | None, resume: Path, overwrite: bool
+) -> _Plan:
+    scenario = Scenario.load(scenario_path)
+    recorded = read_results(resume)
+    sha = file_sha256(scenario_path)
+    if sha != recorded.scenario_sha256:
+        raise InvalidInputError(
+            f"result file {resume} was made for scenario {recorded.scenario_file} (sha256 "
+            f"{recorded.scenario_sha256[:16]}...), not {scenario_path} (sha256 {sha[:16]}...); "
+            "pass the scenario it was made for"
+        )
+    _check_same_run(recorded, given)
+    generations = given["generations"]
+    per_solver = {}
+    for name, result in recorded.results.items():
+        options = dict(result.options)
+        if generations is not None and "generations" in options:
+            options["generations"] = generations
+        per_solver[name] = options
+    options = solver_options(recorded.solvers, per_solver)
+    every = given["checkpoint_every"]
+    every = recorded.checkpoint_every if every is None else every
+    whole_number("checkpoint_every", every, 0)
+    problem = problem_from_settings(scenario, recorded.problem)
+    output = output or resume
+    if output.resolve() != resume.resolve():
+        check_output(output, [scenario_path, resume], overwrite)
+    checkpoint = Checkpoint(recorded.results, read_states(resume), recorded.status)
+    check_resumable(checkpoint, options)
+    return _Plan(scenario_path, problem, recorded.solvers, options, output, every, checkpoint)
+
+
+@contextmanager
+def _deferred_interrupt() -> Iterator[dict[str, bool]]:
+    """Turn the first Ctrl-C into a flag (checked between rounds); the second one aborts."""
+    flag = {"set": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(_signum: int, _frame: Any) -> None:
+        if flag["set"]:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            raise KeyboardInterrupt
+        flag["set"] = True
+        sys.stderr.write(
+            "\ninterrupt: finishing this round to save a checkpoint (Ctrl-C again to abort "
+            "without saving)\n"
+        )
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _elite_text(entry: dict[str, Any], threshold_m: float) -> str:
+    if "elite_count" not in entry:
+        return ""
+    mark = "meets tau" if entry["elite_meets_threshold"] else f"above tau {threshold_m:g} m"
+    return f"elite {entry['elite_count']} HAPS {entry['elite_peb_m']:.3f} m ({mark})"
+
+
+def _execute(plan: _Plan) -> dict[str, Any]:
+    """Run the plan with a progress bar per solver, checkpoints and the Ctrl-C handler."""
+    threshold_m = float(plan.problem.threshold_m)
+    columns = (
+        TextColumn("{task.description:<10}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[elite]}"),
+        TimeElapsedColumn(),
+    )
+
+    def save(checkpoint: Checkpoint) -> None:
+        write_results(
+            plan.output,
+            checkpoint.results,
+            plan.scenario_path,
+            plan.problem,
+            checkpoint.states,
+            status=checkpoint.status,
+            checkpoint_every=plan.checkpoint_every,
+        )
+
+    done = {} if plan.resume is None else plan.resume.results
+    bar = Progress(*columns, console=stderr_console())
+    tasks = {
+        name: bar.add_task(
+            name,
+            total=getattr(options, "generations", None),
+            completed=done[name].generation if name in done else 0,
+            elite="",
+        )
+        for name, options in plan.options.items()
+    }
+
+    def on_step(solver: Any, entry: dict[str, Any]) -> None:
+        bar.start()  # only once the run is under way: checks fail with a clean stderr
+        bar.update(
+            tasks[solver.name],
+            total=solver.total_steps,
+            completed=entry["generation"],
+            elite=_elite_text(entry, threshold_m),
+        )
+
+    try:
+        with _deferred_interrupt() as stop:
+            return run(
+                plan.problem,
+                plan.names,
+                plan.options,
+                on_step=on_step,
+                should_stop=lambda: stop["set"],
+                on_checkpoint=save,
+                checkpoint_every=plan.checkpoint_every,
+                resume=plan.resume,
+            )
+    finally:
+        bar.stop()
+
+
+def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
+    """Whether every solver of a resumed run has made the steps now asked for."""
+    for name, result in resume.results.items():
+        planned = getattr(options[name], "generations", None)
+        if result.status == "interrupted" or (planned is not None and result.generation < planned):
+            return False
+    return True
+
+
+@click.command()
+@click.argument("scenario_file", type=click.Path(dir_okay=False))
+@click.option(
+    "--solver",
+    "solvers",
+    multiple=True,
+    metavar="NAME",
+    help="Solver to run (repeat for several; default asdnsga2, nsga3 and mopso).",
+)
+@click.option("--generations", type=int, help="Generations of every solver that has them (200).")
+@click.option("--pop-size", type=int, help="Population size, even and >= 4 (default 100).")
+@click.option("--seed", type=int, help="Seed of the run, shared by every solver (default 0).")
+@click.option(
+    "--threshold-m",
+    type=float,
+    help="PEB threshold tau of the elite rule (default the scenario's).",
+)
+@click.option("--errors", metavar="PRESET", help="Error-model preset (default the scenario's).")
+@click.option("--n-min", type=int, help="Fewest HAPS (default the scenario's, at least 1).")
+@click.option("--n-max", type=int, help="Most HAPS (default the scenario's).")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False),
+    help="Result file (default <scenario stem>_result.h5 in the current folder).",
+)
+@click.option(
+    "--checkpoint-every",
+    type=int,
+    metavar="N",
+    help="Save the run every N steps (default 10; 0: only at the end and on Ctrl-C).",
+)
+@click.option(
+    "--resume",
+    type=click.Path(dir_okay=False),
+    metavar="RESULT.h5",
+    help="Continue the run saved in this result file (same scenario).",
+)
+@click.option("--overwrite", is_flag=True, help="Replace an existing result file.")
+def solve(
+    scenario_file: str, output: str | None, resume: str | None, overwrite: bool, **given: Any
+) -> None:
+    """Search how many HAPS to fly and where: run the solvers side by side.
+
+    Every population-based solver starts from the same population and seed (a fair
+    comparison). Progress is shown per solver; at the end the Pareto table (best average PEB
+    per HAPS count) and each solver's elite are printed. Ctrl-C saves the run; --resume
+    continues it.
+    """
+    scenario_path = Path(scenario_file)
+    out = None if output is None else Path(output)
+    if resume is None:
+        plan = _plan_new(scenario_path, given, out, overwrite)
+    else:
+        plan = _plan_resume(scenario_path, given, out, Path(resume), overwrite)
+        if plan.resume is not None and _already_complete(plan.resume, plan.options):
+            click.echo(
+                f"the run in {resume} is already complete; pass --generations N above the "
+                "recorded number to extend it"
+            )
+            click.echo(format_result_summary(result_summary(read_results(resume))))
+            return
+    results = _execute(plan)
+    if any(r.status == "interrupted" for r in results.values()):
+        step = min(r.generation for r in results.values())
+        click.echo(
+            f"interrupted after step {step}; the run is saved in {plan.output}; continue it "
+            f"with `hapsmodel solve {scenario_path} --resume {plan.output}`",
+            err=True,
+        )
+        raise KeyboardInterrupt
+    click.echo(f"wrote {plan.output}")
+    click.echo(format_result_summary(result_summary(read_results(plan.output))))

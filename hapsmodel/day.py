@@ -1,0 +1,92 @@
+"""Day statistics of a configuration: the average PEB at every epoch and its summary.
+
+For a configuration the average 3D PEB over the ROI is computed at all epochs of the
+scenario (97 over a day by default); across epochs it is summarized by the mean, standard
+deviation (population, ddof = 0), root mean square and coefficient of variation (STD / mean),
+and compared with the satellite-only case as reductions in percent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hapsmodel.objective import population_objective
+
+__all__ = ["DayComparison", "DayStatistics", "day_comparison", "day_statistics"]
+
+
+@dataclass(frozen=True)
+class DayStatistics:
+    """Average PEB over the ROI at each epoch and its summary across epochs (metres)."""
+
+    per_epoch_m: NDArray[np.float64]
+    mean_m: float
+    std_m: float
+    rms_m: float
+    cv: float
+
+    @classmethod
+    def from_per_epoch(cls, per_epoch_m: ArrayLike) -> DayStatistics:
+        """Summarize per-epoch average PEBs (+inf propagates to every statistic)."""
+        values = np.asarray(per_epoch_m, float)
+        mean = float(values.mean())
+        finite = bool(np.isfinite(values).all())
+        std = float(values.std()) if finite else float("inf")
+        rms = float(np.sqrt(np.mean(values**2)))
+        return cls(values, mean, std, rms, std / mean if finite and mean > 0 else float("inf"))
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain JSON-able values (``per_epoch_m`` as a list)."""
+        out = asdict(self)
+        out["per_epoch_m"] = [float(x) for x in self.per_epoch_m]
+        return out
+
+
+@dataclass(frozen=True)
+class DayComparison:
+    """A configuration's day statistics beside the satellite-only ones."""
+
+    haps: DayStatistics
+    sat_only: DayStatistics
+
+    @property
+    def reduction_percent(self) -> dict[str, float]:
+        """Relative reduction of mean, STD and RMS by the HAPS, percent (positive = better)."""
+        return {
+            k: 100.0 * (1.0 - getattr(self.haps, k) / getattr(self.sat_only, k))
+            for k in ("mean_m", "std_m", "rms_m")
+        }
+
+
+def day_statistics(problem: object, configuration: ArrayLike) -> DayStatistics:
+    """Average PEB of one configuration at every epoch of the problem's scenario.
+
+    Parameters
+    ----------
+    problem : PlacementProblem
+    configuration : array_like (n, 3)
+        ECEF positions; n = 0 gives the satellite-only day.
+    """
+    pop = problem.as_population([np.asarray(configuration, float).reshape(-1, 3)], allow_empty=True)
+    psi = problem.errors.information_weights()
+    _, each = population_objective(
+        problem.day_terms,
+        problem.receivers,
+        pop.positions_ecef_m,
+        pop.counts,
+        psi.haps_los,
+        psi.haps_nlos,
+        problem.elevation_mask_deg,
+        per_receiver=True,
+    )
+    return DayStatistics.from_per_epoch(each[0].mean(axis=1))
+
+
+def day_comparison(problem: object, configuration: ArrayLike) -> DayComparison:
+    """Day statistics of a configuration and of the satellites alone."""
+    return DayComparison(
+        day_statistics(problem, configuration), day_statistics(problem, np.zeros((0, 3)))
+    )

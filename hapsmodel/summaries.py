@@ -1,0 +1,308 @@
+"""Summaries of scenarios, configurations and result files: plain values and text tables.
+
+Each ``*_summary`` / ``*_report`` function returns JSON-able values (what ``--json`` prints)
+and each ``format_*`` function the text the commands print, so ``hapsmodel info``,
+``evaluate``, ``solve`` and reports share one source for every figure.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+
+from hapsmodel.day import day_comparison
+from hapsmodel.problem import PlacementProblem
+from hapsmodel.result import Result, ResultFile
+from hapsmodel.scenario import Scenario
+
+__all__ = [
+    "evaluation_report",
+    "format_evaluation",
+    "format_result_summary",
+    "format_scenario_summary",
+    "result_summary",
+    "scenario_summary",
+]
+
+
+def _utc(unix_s: float) -> str:
+    return datetime.fromtimestamp(float(unix_s), UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def _finite_stats(values: np.ndarray) -> dict[str, float]:
+    return {
+        "mean_m": float(np.mean(values)),
+        "min_m": float(np.min(values)),
+        "max_m": float(np.max(values)),
+    }
+
+
+def scenario_summary(scn: Scenario) -> dict[str, Any]:
+    """The figures ``hapsmodel info`` reports for a scenario, as plain JSON-able values."""
+    mean_skyline = scn.skyline_el_deg.mean(axis=1)
+    worst = scn.worst_epochs
+    return {
+        "kind": "scenario",
+        "name": scn.metadata.get("name", ""),
+        "receivers": scn.n_receivers,
+        "roi_receivers": int(scn.roi.sum()),
+        "mean_skyline_el_deg": {
+            "all": float(mean_skyline.mean()),
+            "roi": float(mean_skyline[scn.roi].mean()),
+        },
+        "center_lla": [float(x) for x in scn.center_lla],
+        "satellites": len(scn.sat_names),
+        "orbit_source": scn.metadata.get("orbit_source", ""),
+        "epochs": {
+            "count": int(scn.epochs_unix_s.size),
+            "start_utc": _utc(scn.epochs_unix_s[0]),
+            "step_s": float(np.diff(scn.epochs_unix_s[:2])[0])
+            if scn.epochs_unix_s.size > 1
+            else 0.0,
+        },
+        "worst_epochs": [
+            {
+                "index": int(i),
+                "utc": _utc(scn.epochs_unix_s[i]),
+                "sat_only_peb_m": float(scn.sat_only_peb_m[i]),
+            }
+            for i in worst
+        ],
+        "sat_only_peb_m": {
+            "day": _finite_stats(scn.sat_only_peb_m),
+            "worst": _finite_stats(scn.sat_only_peb_m[worst]),
+            "per_epoch_m": [float(x) for x in scn.sat_only_peb_m],
+        },
+        "city": {
+            "source": scn.city.source,
+            "buildings": int(scn.city.building_top_m.size),
+            "triangles": int(scn.city.faces.shape[0]),
+            "report": scn.metadata.get("city_report", ""),
+        },
+        "errors": scn.errors.name,
+        "settings": dict(scn.settings.__dict__),
+    }
+
+
+def format_scenario_summary(s: dict[str, Any]) -> str:
+    """The text ``hapsmodel info`` prints for a :func:`scenario_summary`."""
+    lat, lon, h = s["center_lla"]
+    day, worst = s["sat_only_peb_m"]["day"], s["sat_only_peb_m"]["worst"]
+    lines = [
+        f"scenario      {s['name']}",
+        f"city          {s['city']['source']}: {s['city']['buildings']} buildings, "
+        f"{s['city']['triangles']} triangles",
+        f"city report   {s['city']['report']}",
+        f"receivers     {s['receivers']} street receivers, {s['roi_receivers']} in the ROI "
+        f"(mean skyline > {s['settings']['skyline_threshold_deg']:g} deg)",
+        f"mean skyline  {s['mean_skyline_el_deg']['all']:.1f} deg all, "
+        f"{s['mean_skyline_el_deg']['roi']:.1f} deg ROI",
+        f"center        {lat:.6f} N, {lon:.6f} E, {h:.1f} m",
+        f"satellites    {s['satellites']} ({s['orbit_source']})",
+        f"epochs        {s['epochs']['count']} from {s['epochs']['start_utc']} every "
+        f"{s['epochs']['step_s']:g} s",
+        f"errors        {s['errors']}",
+        f"sat-only PEB  day mean {day['mean_m']:.3f} m (min {day['min_m']:.3f}, max "
+        f"{day['max_m']:.3f}); worst-{len(s['worst_epochs'])} mean {worst['mean_m']:.3f} m",
+        "worst epochs  "
+        + ", ".join(
+            f"#{w['index']} {w['utc'][11:16]} {w['sat_only_peb_m']:.2f} m"
+            for w in s["worst_epochs"]
+        ),
+    ]
+    return "\n".join(lines)
+
+
+
+
+def evaluation_report(
+    scenario: Scenario, haps: list[tuple[float, float, float]], errors: str | None
+) -> dict[str, Any]:
+    """What ``hapsmodel evaluate`` reports, as plain JSON-able values.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    haps : list of (az_deg, el_deg, alt_m)
+        HAPS seen from the region centre; empty for the satellites alone.
+    errors : str or None
+        Error-model preset (default the scenario's).
+    """
+    problem = PlacementProblem(scenario, errors=errors)
+    if haps:
+        az_deg, el_deg, alt_m = (np.array(col) for col in zip(*haps, strict=True))
+        config = problem.haps_at(az_deg, el_deg, alt_m)
+    else:
+        config = np.zeros((0, 3))
+    problem.as_population([config], allow_empty=True)
+    day = day_comparison(problem, config)
+    violations = problem.violations(config)
+    return {
+        "avg_peb_m": float(problem.avg_peb([config])[0]),
+        "sat_only_avg_peb_m": float(problem.avg_peb([np.zeros((0, 3))])[0]),
+        "day": day.haps.to_dict(),
+        "sat_only": day.sat_only.to_dict(),
+        "reduction_percent": day.reduction_percent,
+        "gdop": float(problem.gdop([config])[0]),
+        "violations": violations,
+        "violation_units": {c.name: c.units for c in problem.constraints},
+        "feasible": bool(all(v == 0.0 for v in violations.values())),
+        "haps": [{"az_deg": a, "el_deg": e, "alt_m": h} for a, e, h in haps],
+        "errors": problem.errors.name,
+        "snapshots": [int(i) for i in problem.snapshot_indices],
+    }
+
+
+def format_evaluation(r: dict[str, Any]) -> str:
+    """The text ``hapsmodel evaluate`` prints for an :func:`evaluation_report`."""
+    day, sat = r["day"], r["sat_only"]
+    red = r["reduction_percent"]
+    who = f"{len(r['haps'])} HAPS" if r["haps"] else "satellites only"
+    lines = [
+        f"configuration  {who} ({r['errors']} errors)",
+        *(
+            f"  HAPS {i + 1}: az {h['az_deg']:.2f} deg, el {h['el_deg']:.2f} deg, "
+            f"alt {h['alt_m']:.1f} m"
+            for i, h in enumerate(r["haps"])
+        ),
+        f"avg PEB        {r['avg_peb_m']:.3f} m over {len(r['snapshots'])} worst snapshots "
+        f"(satellites only {r['sat_only_avg_peb_m']:.3f} m)",
+        f"GDOP           {r['gdop']:.3f}",
+        f"day ({len(day['per_epoch_m'])} epochs) mean {day['mean_m']:.3f} m, STD "
+        f"{day['std_m']:.3f} m, RMS {day['rms_m']:.3f} m, CV {day['cv']:.3f}",
+        f"satellite-only mean {sat['mean_m']:.3f} m, STD {sat['std_m']:.3f} m, RMS "
+        f"{sat['rms_m']:.3f} m, CV {sat['cv']:.3f}",
+        f"reduction      mean {red['mean_m']:.1f} %, STD {red['std_m']:.1f} %, RMS "
+        f"{red['rms_m']:.1f} %",
+    ]
+    broken = {k: v for k, v in r["violations"].items() if v > 0.0}
+    lines.append(
+        "constraints    all satisfied"
+        if not broken
+        else "constraints    VIOLATED: "
+        + ", ".join(f"{k} by {v:.6g} {r['violation_units'][k]}".rstrip() for k, v in broken.items())
+    )
+    return "\n".join(lines)
+
+
+
+
+def _best_per_count(result: Result, n_max: int) -> list[float | None]:
+    best = result.best_by_count()
+    return [best.get(n) for n in range(1, n_max + 1)]
+
+
+def _elite_summary(result: Result) -> dict[str, Any] | None:
+    if result.elite is None:
+        return None
+    best = result.configuration(result.elite.index)
+    return {
+        "count": best.count,
+        "avg_peb_m": best.avg_peb_m,
+        "meets_threshold": result.elite.meets_threshold,
+        "feasible": result.elite.feasible,
+        "haps": [
+            {"az_deg": float(a), "el_deg": float(e), "alt_m": float(h)}
+            for a, e, h in zip(best.az_deg, best.el_deg, best.alt_m, strict=True)
+        ],
+        "violated": {k: v for k, v in best.violations.items() if v > 0.0},
+    }
+
+
+def result_summary(run: ResultFile) -> dict[str, Any]:
+    """The figures ``hapsmodel info`` reports for a result file (plain JSON-able values)."""
+    problem = run.problem
+    n_max = int(problem["n_max"])
+    names = run.solvers
+    first = run.results[names[0]].options
+    runs = {
+        name: {
+            "status": r.status,
+            "generation": r.generation,
+            "n_evaluations": r.n_evaluations,
+            "wall_time_s": r.wall_time_s,
+            "pareto_size": int(r.counts.size),
+            "resumable": bool(run.has_state[name]),
+        }
+        for name, r in run.results.items()
+    }
+    return {
+        "kind": "result",
+        "file": run.path,
+        "status": run.status,
+        "scenario": {"file": run.scenario_file, "sha256": run.scenario_sha256},
+        "solvers": list(names),
+        "generation": run.generation,
+        "generations": run.generations,
+        "seed": run.seed,
+        "pop_size": first.get("pop_size"),
+        "checkpoint_every": run.checkpoint_every,
+        "problem": {
+            "n_min": problem["n_min"],
+            "n_max": n_max,
+            "threshold_m": problem["threshold_m"],
+            "errors": problem["errors"]["name"],
+            "snapshots": len(problem["snapshots"]),
+        },
+        "runs": runs,
+        "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
+        "elites": {name: _elite_summary(r) for name, r in run.results.items()},
+    }
+
+
+def format_result_summary(s: dict[str, Any]) -> str:
+    """The text ``hapsmodel info`` and ``hapsmodel solve`` print for a :func:`result_summary`."""
+    p, names, tau = s["problem"], s["solvers"], s["problem"]["threshold_m"]
+    width = max(10, *(len(n) + 2 for n in names))
+    lines = [
+        f"result        {s['file']}: {s['status']}, step {s['generation']} of "
+        f"{s['generations']}",
+        f"scenario      {s['scenario']['file']} (sha256 {s['scenario']['sha256'][:16]}...)",
+        f"problem       {p['n_min']}..{p['n_max']} HAPS, tau {tau:g} m, {p['errors']} errors, "
+        f"{p['snapshots']} snapshots",
+        f"run           seed {s['seed']}, population {s['pop_size'] or '-'}, checkpoint every "
+        f"{s['checkpoint_every']} steps",
+    ]
+    if s["status"] != "completed":
+        lines.append(f"resume        hapsmodel solve {s['scenario']['file']} --resume {s['file']}")
+    lines.append("")
+    lines.append(f"{'solver':<{width}}steps  evaluations  wall time  Pareto set       status")
+    for name in names:
+        r = s["runs"][name]
+        lines.append(
+            f"{name:<{width}}{r['generation']:>5}  {r['n_evaluations']:>11}  "
+            f"{r['wall_time_s']:>7.2f} s  {r['pareto_size']:>3} configurations  {r['status']}"
+        )
+    lines += [
+        "",
+        f"best average PEB (m) per HAPS count on each Pareto front (* = <= tau {tau:g} m)",
+    ]
+    lines.append("HAPS" + "".join(f"{name:>{width}}" for name in names))
+    for i in range(p["n_max"]):
+        cells = []
+        for name in names:
+            peb_m = s["pareto_best_peb_m"][name][i]
+            cells.append("- " if peb_m is None else f"{peb_m:.3f}{'*' if peb_m <= tau else ' '}")
+        lines.append((f"{i + 1:>4}" + "".join(f"{c:>{width}}" for c in cells)).rstrip())
+    for name in names:
+        e = s["elites"][name]
+        lines.append("")
+        if e is None:
+            lines.append(f"elite {name}: none (empty Pareto set)")
+            continue
+        if e["meets_threshold"]:
+            verdict = f"meets tau {tau:g} m"
+        elif e["feasible"]:
+            verdict = f"FLAGGED: no configuration reaches tau {tau:g} m, lowest PEB shown"
+        else:
+            broken = ", ".join(f"{k} by {v:.6g}" for k, v in e["violated"].items())
+            verdict = f"NO FEASIBLE configuration found (violates {broken}), lowest PEB shown"
+        lines.append(f"elite {name}: {e['count']} HAPS, avg PEB {e['avg_peb_m']:.3f} m, {verdict}")
+        lines += [
+            f"  HAPS {k + 1}: az {h['az_deg']:7.2f} deg, el {h['el_deg']:6.2f} deg, alt "
+            f"{h['alt_m']:8.1f} m"
+            for k, h in enumerate(e["haps"])
+        ]
+    return "\n".join(lines)

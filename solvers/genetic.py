@@ -1,0 +1,290 @@
+"""The genetic template shared by the modified ASDNSGA-II and NSGA-III.
+
+:class:`GeneticSolver` runs one generation per step: mating selection, crossover-type
+assignment, variation with the run's shared triggers and repair, evaluation, and
+environmental selection of ``pop_size`` survivors out of parents and children, distinct
+individuals first (:func:`select_unique_first`). Subclasses supply the per-individual
+selection measures, the mating selection, the crossover-type rule and the survival rule of
+the last front. :class:`GeneticOptions` are the method's Table II values.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.solvers.base import Solver, SolverOptions
+from hapsmodel.solvers.operators import decision_crowding, variation
+from hapsmodel.solvers.population import crossover_triggers, initial_population, mutation_triggers
+from hapsmodel.solvers.search import SearchProblem
+from hapsmodel.solvers.sorting import (
+    crowding_distance,
+    normalized_crowding,
+    special_crowding_distance,
+    unique_mask,
+)
+
+__all__ = [
+    "GeneticOptions",
+    "GeneticSolver",
+    "SurvivalRule",
+    "binary_tournament",
+    "crossover_kinds",
+    "front_crowding",
+    "select_unique_first",
+    "whole_number",
+]
+
+SurvivalRule = Callable[[NDArray[np.int64], int], NDArray[np.int64]]
+"""``rule(candidates, n) -> chosen``: ``n`` survivors out of the candidate indices."""
+
+
+def whole_number(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``, or an InvalidInputError naming the option."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidInputError(f"{name} must be a whole number >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise InvalidInputError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def _real(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class GeneticOptions(SolverOptions):
+    """Options of the population-based metaheuristics; defaults are the method's Table II.
+
+    Attributes
+    ----------
+    generations : int
+        Generations after the initial population (which is not counted): the run makes
+        ``pop_size * (generations + 1)`` evaluations.
+    pop_size : int
+        Even, >= 4.
+    p_c, p_m : float
+        Crossover and mutation probabilities.
+    eta_c, eta_m : float
+        Distribution indices of SBX and polynomial mutation.
+    """
+
+    generations: int = 200
+    pop_size: int = 100
+    p_c: float = 0.9
+    p_m: float = 0.1
+    eta_c: float = 20.0
+    eta_m: float = 20.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        whole_number("generations", self.generations, 1)
+        if whole_number("pop_size", self.pop_size, 4) % 2:
+            raise InvalidInputError(f"pop_size must be an even number >= 4, got {self.pop_size}")
+        for name in ("p_c", "p_m"):
+            if not 0.0 <= _real(name, getattr(self, name)) <= 1.0:
+                raise InvalidInputError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        for name in ("eta_c", "eta_m"):
+            if not _real(name, getattr(self, name)) > 0.0:
+                raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+def front_crowding(
+    X: NDArray, counts: NDArray, F: NDArray, members: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Normalized decision crowding, normalized objective crowding and SCD of one front.
+
+    Parameters
+    ----------
+    X, counts, F : ndarray
+        The population.
+    members : ndarray of int
+        Indices of the front's members.
+
+    Returns
+    -------
+    d_dec, d_obj, scd : ndarray (len(members),)
+    """
+    d_dec = normalized_crowding(decision_crowding(X[members], counts[members]))
+    d_obj = normalized_crowding(crowding_distance(F[members]))
+    return d_dec, d_obj, special_crowding_distance(d_dec, d_obj)
+
+
+def binary_tournament(
+    rng: np.random.Generator, n: int, rank: NDArray, crowding: NDArray
+) -> NDArray[np.int64]:
+    """``n`` winners of binary tournaments between two distinct random individuals.
+
+    The lower rank wins; at equal rank the larger crowding value wins; a fair coin decides
+    what is still tied.
+    """
+    P = len(rank)
+    a = rng.integers(0, P, n)
+    b = (a + rng.integers(1, P, n)) % P
+    coin = rng.random(n) < 0.5
+    a_wins = (rank[a] < rank[b]) | (
+        (rank[a] == rank[b]) & ((crowding[a] > crowding[b]) | ((crowding[a] == crowding[b]) & coin))
+    )
+    return np.where(a_wins, a, b).astype(np.int64)
+
+
+def crossover_kinds(
+    first: NDArray[np.int64],
+    rank: NDArray,
+    d_dec: NDArray,
+    d_dec_th: float,
+    spread_ok: NDArray[np.bool_],
+) -> NDArray[np.str_]:
+    """Crossover type per pair: ``"sbx"`` for a well-spread first-front first parent.
+
+    Parameters
+    ----------
+    first : ndarray of int (K,)
+        Index of each pair's first parent.
+    rank, d_dec : ndarray (P,)
+        Front index and normalized decision crowding of the population.
+    d_dec_th : float
+    spread_ok : ndarray of bool (P,)
+        The solver's objective-space condition (ASDNSGA-II: ``d_obj > d_obj_th``).
+    """
+    sbx = (rank[first] == 0) & (d_dec[first] > d_dec_th) & spread_ok[first]
+    return np.where(sbx, "sbx", "blx")
+
+
+def select_unique_first(
+    F: NDArray, X: NDArray, counts: NDArray, n: int, rule: SurvivalRule
+) -> NDArray[np.int64]:
+    """``n`` survivors, distinct individuals first (duplicates only to fill up), sorted."""
+    uniq = unique_mask(F, X, counts)
+    pool = np.flatnonzero(uniq)
+    if len(pool) >= n:
+        return np.sort(rule(pool, n))
+    rest = rule(np.flatnonzero(~uniq), n - len(pool))
+    return np.sort(np.concatenate([pool, rest]))
+
+
+class GeneticSolver(Solver):
+    """Generation loop shared by the modified ASDNSGA-II and NSGA-III.
+
+    Subclasses provide the per-individual state (:meth:`_update_state`), the mating
+    selection, the crossover-type rule and the survival rule of the last front.
+
+    Attributes
+    ----------
+    X, counts, F, CV : ndarray
+        Current population, objectives and violations.
+    timings : dict of str -> float
+        Cumulative ``evaluation_s``, ``selection_s`` (sorting, crowding, tournament, niching)
+        and ``variation_s`` (seconds).
+    """
+
+    Options: ClassVar[type[SolverOptions]] = GeneticOptions
+    population_based: ClassVar[bool] = True
+    accepts_warm_start: ClassVar[bool] = True
+    STATE: ClassVar[tuple[str, ...]] = ("X", "counts", "F", "CV", "rank")
+    INT_STATE: ClassVar[tuple[str, ...]] = ("counts", "rank")
+
+    def __init__(self, problem: SearchProblem, options: SolverOptions) -> None:
+        super().__init__(problem, options)
+        self.timings.update(selection_s=0.0, variation_s=0.0)
+
+    @property
+    def total_steps(self) -> int:
+        """The planned generations."""
+        return int(self.options.generations)
+
+    # ------------------------------------------------------------------ generation
+
+    def initialize(self, X: NDArray | None = None, counts: NDArray | None = None) -> None:
+        """Evaluate the first population (the shared one of the seed when none is given)."""
+        if X is None or counts is None:
+            X, counts = initial_population(self.problem, self.options.pop_size, self.options.seed)
+        self.X = np.array(X, float)
+        self.counts = np.asarray(counts, np.int64).copy()
+        self.F, self.CV = self.evaluate(self.X, self.counts)
+        t0 = time.perf_counter()
+        self._update_state()
+        self.timings["selection_s"] += time.perf_counter() - t0
+
+    def step(self) -> None:
+        """One generation: mating, variation, evaluation, environmental selection."""
+        t0 = time.perf_counter()
+        parents = self._mating_selection()
+        pairs = parents.reshape(-1, 2)
+        kinds = self._crossover_kinds(pairs[:, 0])
+        t1 = time.perf_counter()
+        Xc, cc = self._vary(pairs, kinds)
+        t2 = time.perf_counter()
+        Fc, CVc = self.evaluate(Xc, cc)
+        t3 = time.perf_counter()
+        self._survive(
+            np.concatenate([self.X, Xc]),
+            np.concatenate([self.counts, cc]),
+            np.concatenate([self.F, Fc]),
+            np.concatenate([self.CV, CVc]),
+        )
+        t4 = time.perf_counter()
+        self.timings["selection_s"] += (t1 - t0) + (t4 - t3)
+        self.timings["variation_s"] += t2 - t1
+        self.generation += 1
+
+    def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """The current unique first front (X, counts, F, CV), copies."""
+        idx = np.flatnonzero(self.rank == 0)
+        idx = idx[unique_mask(self.F[idx], self.X[idx], self.counts[idx])]
+        return self.X[idx].copy(), self.counts[idx].copy(), self.F[idx].copy(), self.CV[idx].copy()
+
+    # ------------------------------------------------------------------ pieces
+
+    def _update_state(self) -> None:
+        """Ranks and per-individual selection measures of the current population."""
+        raise NotImplementedError
+
+    def _mating_selection(self) -> NDArray[np.int64]:
+        """``N`` parent indices."""
+        raise NotImplementedError
+
+    def _crossover_kinds(self, first: NDArray[np.int64]) -> NDArray[np.str_]:
+        """``"sbx"`` or ``"blx"`` per pair from its first parent."""
+        raise NotImplementedError
+
+    def _survival_rule(self, X: NDArray, counts: NDArray, F: NDArray, CV: NDArray) -> SurvivalRule:
+        """How ``n`` survivors are chosen among candidate indices of the merged population."""
+        raise NotImplementedError
+
+    def _vary(self, pairs: NDArray[np.int64], kinds: NDArray) -> tuple[NDArray, NDArray]:
+        """Children of the pairs with the run's shared crossover and mutation triggers."""
+        o = self.options
+        gen = self.generation + 1
+        cross = crossover_triggers(o.seed, gen, len(pairs), o.p_c)
+        mut = mutation_triggers(o.seed, gen, 2 * len(pairs), self.problem.n_max + 1, o.p_m)
+        Xc, cc = variation(
+            self.X,
+            self.counts,
+            pairs,
+            kinds,
+            cross,
+            mut,
+            o.eta_c,
+            o.eta_m,
+            self.problem,
+            self.rng,
+            alpha=o.blx_alpha,
+        )
+        return np.asarray(Xc, float), np.asarray(cc, np.int64)
+
+    def _survive(self, X: NDArray, counts: NDArray, F: NDArray, CV: NDArray) -> None:
+        """Environmental selection of ``N`` out of parents and children."""
+        keep = select_unique_first(
+            F, X, counts, self.options.pop_size, self._survival_rule(X, counts, F, CV)
+        )
+        self.X, self.counts, self.F, self.CV = X[keep], counts[keep], F[keep], CV[keep]
+        self._update_state()

@@ -1,0 +1,58 @@
+"""The shared first population and random trigger sequences of a fair comparison.
+
+Every population-based solver of a run starts from the same first population
+(:func:`initial_population` of the run's seed, optionally seeded with warm-start
+configurations) and, because every solver gets the same seed and options, draws the same
+crossover and mutation trigger sequences (:func:`crossover_triggers`,
+:func:`mutation_triggers`): differences between them come from their selection and
+variation rules, not from luck.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hapsmodel.solvers.search import SearchProblem
+
+__all__ = ["crossover_triggers", "initial_population", "mutation_triggers"]
+
+
+def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> NDArray:
+    """Which mating pairs recombine in a generation (shared by solvers in fair comparison)."""
+    return np.random.default_rng([int(seed), int(generation), 1]).random(n_pairs) < p_c
+
+
+def mutation_triggers(seed: int, generation: int, pop_size: int, n_max: int, p_m: float) -> NDArray:
+    """Which blocks of which children mutate in a generation, (pop_size, n_max) bool."""
+    return np.random.default_rng([int(seed), int(generation), 2]).random((pop_size, n_max)) < p_m
+
+
+def initial_population(
+    problem: SearchProblem, pop_size: int, seed: int, warm_start: Any = None
+) -> tuple[NDArray, NDArray]:
+    """The shared first population: counts uniform in [n_min, n_max], blocks uniform in the
+    box, repaired. Depends only on the seed (and the warm start), so every solver of a run
+    starts from it.
+
+    Parameters
+    ----------
+    problem : SearchProblem
+    pop_size, seed : int
+    warm_start : optional
+        Configurations the problem can encode (:meth:`SearchProblem.encode`, e.g. a Result
+        or a list of ECEF arrays): they replace the first members (at most ``pop_size``).
+    """
+    rng = np.random.default_rng([int(seed), 0, 0])
+    counts = rng.integers(problem.n_min, problem.n_max + 1, pop_size).astype(np.int64)
+    lo, hi = problem.block_lower, problem.block_upper
+    X = lo + (hi - lo) * rng.random((pop_size, problem.n_max, problem.block_dim))
+    X[np.arange(problem.n_max)[None, :] >= counts[:, None]] = np.nan
+    X = problem.repair(X, counts)
+    if warm_start is not None:
+        Xw, cw = problem.encode(warm_start)
+        k = min(len(cw), pop_size)
+        X[:k], counts[:k] = problem.repair(Xw[:k], cw[:k]), cw[:k]
+    return X, counts
