@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.operators import decision_crowding, variation
+from hapsmodel.solvers.matching import decision_crowding
+from hapsmodel.solvers.operators import variation
 from hapsmodel.solvers.population import crossover_triggers, initial_population, mutation_triggers
 from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import (

@@ -56,18 +56,18 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
 5. **Evaluation and bests.** The swarm is evaluated. A new position replaces the personal best
    when it dominates it (constrained domination of :mod:`hapsmodel.solvers.sorting`), is
    discarded when the personal best dominates it, and otherwise replaces it on a fair coin.
-6. **Stratified archive update** (:func:`update_archive`). Archive and swarm are merged,
-   duplicates removed (:func:`~hapsmodel.solvers.sorting.unique_mask`, the archive copy
-   kept), and the first front under constrained domination kept (only feasible members when
-   any exist). Inside each count stratum, members whose other objectives coincide keep only
-   the one with the smallest first objective (the first one on ties). For the
-   two-objective HAPS problem (PEB, count) the second objective *is* the count, so this
-   leaves at most one member per count: the one with the smallest PEB (the first front
-   already drops a count whose best PEB is not better than that of a smaller count). For
-   fixed-length benchmarks (a single count) it leaves the non-dominated set (with identical
-   objective vectors merged). When more than ``archive_size`` members remain, the most
-   crowded member (smallest crowding distance, first on ties) is removed and crowding is
-   recomputed, repeatedly, until ``archive_size`` remain.
+6. **Stratified archive update** (:func:`~hapsmodel.solvers.swarm.update_archive`). Archive and
+   swarm are merged, duplicates removed (:func:`~hapsmodel.solvers.sorting.unique_mask`, the
+   archive copy kept), and the first front under constrained domination kept (only feasible
+   members when any exist). Inside each count stratum, members whose other objectives coincide
+   keep only the one with the smallest first objective (the first one on ties). For the two-
+   objective HAPS problem (PEB, count) the second objective *is* the count, so this leaves at
+   most one member per count: the one with the smallest PEB (the first front already drops a
+   count whose best PEB is not better than that of a smaller count). For fixed-length
+   benchmarks (a single count) it leaves the non-dominated set (with identical objective
+   vectors merged). When more than ``archive_size`` members remain, the most crowded member
+   (smallest crowding distance, first on ties) is removed and crowding is recomputed,
+   repeatedly, until ``archive_size`` remain.
 
 :meth:`MOPSO.front` returns the archive, which is a unique first front by construction.
 Timings of the three phases accumulate in ``MOPSO.timings`` (``evaluation_s``,
@@ -93,26 +93,20 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.genetic import GeneticOptions
-from hapsmodel.solvers.operators import annd, mutate_count, polynomial_mutation
+from hapsmodel.solvers.operators import mutate_count, polynomial_mutation
 from hapsmodel.solvers.population import initial_population, mutation_triggers
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
-from hapsmodel.solvers.sorting import (
-    crowding_distance,
-    dominates_matrix,
-    fast_non_dominated_sort,
-    unique_mask,
+from hapsmodel.solvers.sorting import crowding_distance
+from hapsmodel.solvers.swarm import (
+    carry_velocity,
+    matched_targets,
+    select_leaders,
+    update_archive,
+    update_personal_best,
 )
 
-__all__ = [
-    "MOPSO",
-    "MOPSOOptions",
-    "carry_velocity",
-    "matched_targets",
-    "select_leaders",
-    "update_archive",
-    "update_personal_best",
-]
+__all__ = ["MOPSO", "MOPSOOptions"]
 
 
 @dataclass(frozen=True)
@@ -153,208 +147,6 @@ class MOPSOOptions(GeneticOptions):
     def capacity(self) -> int:
         """The archive capacity (``archive_size`` or ``pop_size``)."""
         return int(self.pop_size if self.archive_size is None else self.archive_size)
-
-
-# --------------------------------------------------------------------------- archive
-
-
-def _stratify(counts: NDArray, F: NDArray, members: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Members that have the smallest first objective among those sharing count and F[:, 1:]."""
-    key = np.column_stack([counts[members], F[members, 1:]])
-    # sort by the key, then by the first objective, then by position (stable: first on ties)
-    order = np.lexsort((np.arange(len(members)), F[members, 0], *key.T[::-1]))
-    k = key[order]
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = np.any(k[1:] != k[:-1], axis=1)
-    return np.sort(members[order[first]])
-
-
-def _truncate(F: NDArray, members: NDArray[np.int64], size: int) -> NDArray[np.int64]:
-    """Drop the most crowded member (recomputing crowding) until ``size`` remain."""
-    members = members.copy()
-    while len(members) > size:
-        d = crowding_distance(F[members])
-        members = np.delete(members, int(np.argmin(d)))
-    return members
-
-
-def update_archive(
-    X: NDArray, counts: NDArray, F: NDArray, CV: NDArray, size: int
-) -> NDArray[np.int64]:
-    """The stratified archive update (module notes, step 6) of a merged candidate set.
-
-    Parameters
-    ----------
-    X : ndarray (K, n_max, d)
-        NaN-padded blocks of the candidates (old archive first, then the swarm).
-    counts : ndarray (K,)
-    F : ndarray (K, n_obj)
-    CV : ndarray (K,)
-    size : int
-        Archive capacity.
-
-    Returns
-    -------
-    ndarray of int64
-        Sorted indices of the candidates that form the new archive.
-    """
-    counts = np.asarray(counts, np.int64)
-    F = np.asarray(F, float)
-    CV = np.asarray(CV, float)
-    uniq = np.flatnonzero(unique_mask(F, X, counts))
-    first = uniq[fast_non_dominated_sort(F[uniq], CV[uniq]) == 0]
-    return _truncate(F, _stratify(counts, F, first), int(size))
-
-
-def select_leaders(
-    counts: NDArray,
-    archive_counts: NDArray,
-    crowding: NDArray,
-    rng: np.random.Generator,
-    current: NDArray | None = None,
-) -> NDArray[np.int64]:
-    """One archive leader per particle, of the particle's count (``-1`` when there is none).
-
-    A particle whose ``current`` leader is an archive member of its count keeps it. For the
-    others, counts are handled in increasing order; for the particles of one count, two
-    distinct random candidates of that count meet, the larger crowding wins, a coin decides
-    ties. A single candidate is chosen without drawing.
-
-    Parameters
-    ----------
-    counts : ndarray (P,)
-        The particles' counts.
-    archive_counts, crowding : ndarray (A,)
-        Counts and crowding distances of the archive members.
-    rng : numpy.random.Generator
-    current : ndarray of int64 (P,), optional
-        The particles' leaders so far (archive indices, ``-1`` for none); None: all draw.
-
-    Returns
-    -------
-    ndarray of int64 (P,)
-        Archive index of each particle's leader, ``-1`` without a same-count member.
-    """
-    counts = np.asarray(counts, np.int64)
-    archive_counts = np.asarray(archive_counts, np.int64)
-    leaders = np.full(len(counts), -1, dtype=np.int64)
-    if current is not None:
-        current = np.asarray(current, np.int64)
-        valid = (current >= 0) & (current < len(archive_counts))
-        safe = np.where(valid, current, 0)
-        if len(archive_counts):
-            valid &= archive_counts[safe] == counts
-        else:
-            valid[:] = False
-        leaders[valid] = current[valid]
-    draw = leaders < 0
-    for n in np.unique(counts[draw]):
-        who = np.flatnonzero(draw & (counts == n))
-        cand = np.flatnonzero(archive_counts == n)
-        if len(cand) == 1:
-            leaders[who] = cand[0]
-        elif len(cand) > 1:
-            a = rng.integers(0, len(cand), len(who))
-            b = (a + rng.integers(1, len(cand), len(who))) % len(cand)
-            coin = rng.random(len(who)) < 0.5
-            ca, cb = crowding[cand[a]], crowding[cand[b]]
-            a_wins = (ca > cb) | ((ca == cb) & coin)
-            leaders[who] = cand[np.where(a_wins, a, b)]
-    return leaders
-
-
-def matched_targets(
-    X: NDArray, counts: NDArray, T: NDArray, t_counts: NDArray, use: NDArray
-) -> NDArray[np.float64]:
-    """Attractor blocks aligned with each particle's blocks by the ANND matching.
-
-    Parameters
-    ----------
-    X : ndarray (P, n_max, d)
-        Particle positions.
-    counts : ndarray (P,)
-    T : ndarray (P, n_max, d)
-        One attractor (personal best or leader) per particle.
-    t_counts : ndarray (P,)
-    use : ndarray of bool (P,)
-        Particles to align; each must have ``t_counts == counts``.
-
-    Returns
-    -------
-    ndarray (P, n_max, d)
-        Row ``j`` of particle ``i`` is ``T[i, m[j]]`` with ``m`` the
-        :func:`~hapsmodel.solvers.operators.annd` matching of ``X[i]`` (as ``a``) into
-        ``T[i]``; NaN for particles not used and padding rows.
-    """
-    out = np.full(X.shape, np.nan)
-    for i in np.flatnonzero(use):
-        n = int(counts[i])
-        if int(t_counts[i]) != n:
-            raise InvalidInputError("matched_targets needs equal counts for the used particles")
-        if n == 1:
-            out[i, 0] = T[i, 0]
-            continue
-        _, m = annd(X[i, :n], T[i, :n])
-        out[i, :n] = T[i, m]
-    return out
-
-
-def update_personal_best(
-    F: NDArray, CV: NDArray, pbest_F: NDArray, pbest_CV: NDArray, rng: np.random.Generator
-) -> NDArray[np.bool_]:
-    """Which particles' new positions replace their personal bests.
-
-    A new position replaces the personal best when it dominates it (constrained domination),
-    never when the personal best dominates it, and on a fair coin otherwise. One coin per
-    particle is drawn every call.
-
-    Returns
-    -------
-    ndarray of bool (P,)
-    """
-    P = len(F)
-    D = dominates_matrix(np.vstack([F, pbest_F]), np.concatenate([CV, pbest_CV]))
-    idx = np.arange(P)
-    new_wins, old_wins = D[idx, P + idx], D[P + idx, idx]
-    coin = rng.random(P) < 0.5
-    return new_wins | (~old_wins & coin)
-
-
-# --------------------------------------------------------------------------- solver
-
-
-def carry_velocity(
-    old: NDArray, old_v: NDArray, new: NDArray
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Velocity rows of ``new`` blocks: those of identical surviving ``old`` rows, else zero.
-
-    :func:`~hapsmodel.solvers.operators.mutate_count` keeps the surviving blocks unchanged and
-    in order and appends new ones, so the survivors are found as an ordered subsequence.
-
-    Parameters
-    ----------
-    old, old_v : ndarray (n, d)
-        Blocks and velocities before the count mutation.
-    new : ndarray (n', d)
-        Blocks after it.
-
-    Returns
-    -------
-    v : ndarray (n', d)
-    survived : ndarray of bool (n',)
-        True for rows found among the old blocks (False: new block, zero velocity).
-    """
-    v = np.zeros(new.shape)
-    survived = np.zeros(len(new), dtype=bool)
-    i = 0
-    for j in range(len(new)):
-        while i < len(old) and not np.array_equal(old[i], new[j]):
-            i += 1
-        if i == len(old):
-            break
-        v[j], survived[j] = old_v[i], True
-        i += 1
-    return v, survived
 
 
 @register

@@ -1,0 +1,66 @@
+"""A short seeded ``hapsmodel solve`` of the demo scenario, pinned.
+
+The Pareto sets below were written by the code before the solver layer was restructured
+(``hapsmodel solve scenarios/demo.h5 --generations 6 --pop-size 16 --seed 4``, commit
+2f9cdce); a restructure, a speed-up or a new platform must reproduce them. Counts, evaluation
+numbers and the elite are integers and compared exactly; average PEBs and chart coordinates
+are floats, compared to 1e-9 relative (they are bit-identical on the machine that pinned
+them; other CPUs or library builds may round differently in the last digits).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hapsmodel.cli import main
+from hapsmodel.result import read_results
+
+DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
+
+PINNED = {
+    "asdnsga2": (
+        [1, 2, 3, 4, 5, 8],
+        [44.9497265953, 31.966032802, 28.0863811202, 24.1233999633, 20.3455398133, 17.0139178351],
+        8,
+        15.600703357353051,
+    ),
+    "nsga3": (
+        [1, 2, 3, 4, 5, 6, 7, 8],
+        [
+            44.9491381475, 37.0265771087, 26.3805923897, 24.4003856874, 22.1398166926,
+            21.2619672928, 17.7680197959, 17.5821013914,
+        ],
+        7,
+        19.432066780392574,
+    ),
+    "mopso": (
+        [1, 2, 3, 5, 6, 7, 8],
+        [
+            49.5552288719, 43.3826269811, 26.2067893016, 21.5805680489, 20.8387483023,
+            19.3261192876, 17.0862943681,
+        ],
+        8,
+        17.503790057881513,
+    ),
+}  # fmt: skip
+
+
+def test_seeded_demo_solve_reproduces_the_pinned_pareto_sets(tmp_path: Path) -> None:
+    out = tmp_path / "pinned.h5"
+    args = ["solve", str(DEMO_H5), "--generations", "6", "--pop-size", "16", "--seed", "4"]
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "-o", str(out)])
+    assert exit_info.value.code == 0
+    run = read_results(out)
+    assert run.solvers == list(PINNED)
+    for name, (counts, peb_m, elite_count, chart_sum) in PINNED.items():
+        result = run.results[name]
+        order = np.argsort(result.counts)
+        assert result.counts[order].tolist() == counts
+        np.testing.assert_allclose(result.F[order, 0], peb_m, rtol=1e-9)
+        assert result.n_evaluations == 16 * 7 and result.status == "completed"
+        assert result.elite.n_haps == elite_count and result.elite.meets_threshold
+        np.testing.assert_allclose(np.nansum(result.X), chart_sum, rtol=1e-9)
