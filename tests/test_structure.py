@@ -8,6 +8,7 @@ as well. ``solvers/`` is the package ``hapsmodel.solvers``.
 from __future__ import annotations
 
 import ast
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -138,3 +139,11 @@ def test_the_solver_layer_does_no_files_and_no_signals() -> None:
             source = path.read_text()
             assert "import signal" not in source and "h5py" not in source, module
             assert not any(t.startswith("hapsmodel.files") for t in GRAPH[module]), module
+
+
+def test_every_subpackage_is_installed() -> None:
+    """A non-editable install ships exactly the packages pyproject.toml lists."""
+    setuptools = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(setuptools["packages"])
+    on_disk = {m for m, path in MODULES.items() if path.name == "__init__.py"}
+    assert listed == on_disk

@@ -10,6 +10,7 @@ import click
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from hapsmodel.build import build_scenario
+from hapsmodel.cities import city_loaders
 from hapsmodel.cli.common import check_output, stderr_console
 from hapsmodel.spec import BuildSpec, load_spec
 from hapsmodel.summaries import format_scenario_summary, scenario_summary
@@ -97,8 +98,9 @@ def _spec_from(spec_file: str | None, options: dict[str, Any]) -> BuildSpec:
         if name in given:
             given[name] = str(Path(given[name]).resolve())
     reset: dict[str, Any] = {}
-    if {"buildings", "osm", "synthetic"} & set(given):  # a city source on the command line
-        reset.update(buildings=None, osm=None, synthetic=None)
+    city_fields = {loader.spec_field for loader in city_loaders()}
+    if city_fields & set(given):  # a city source on the command line replaces the spec's
+        reset.update(dict.fromkeys(city_fields))
     if {"tle", "nominal_gps"} & set(given):  # an orbit source on the command line
         reset.update(tle=None, nominal_gps=False)
     return replace(spec, **{**reset, **given}).validate()
