@@ -18,6 +18,7 @@ from test_result_file import assert_same_result
 
 import hapsmodel as hm
 from hapsmodel import PlacementProblem, Scenario, run, solve
+from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.result import Checkpoint, read_checkpoint, read_results, write_results
 from hapsmodel.solvers import available_solvers
@@ -233,9 +234,11 @@ def test_warm_start_seeds_the_shared_population(problem: PlacementProblem) -> No
 # --------------------------------------------------------------------------- elite and status
 
 
-def test_no_feasible_run_never_meets_the_threshold(problem: PlacementProblem) -> None:
+def test_no_feasible_run_never_meets_the_threshold(
+    tmp_path: Path, problem: PlacementProblem, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Every configuration violates a configuration constraint by the same 0.5: the elite is
-    flagged infeasible, never meeting tau, and the status says so."""
+    flagged infeasible, never meeting tau, and the status and the CLI summary say so."""
     import casadi as ca
 
     prob = PlacementProblem(problem.scenario)
@@ -249,6 +252,15 @@ def test_no_feasible_run_never_meets_the_threshold(problem: PlacementProblem) ->
     assert not result.elite.meets_threshold
     assert np.allclose(result.violations["impossible"], 0.5)
     assert all(not e["elite_meets_threshold"] for e in result.history)
+    path = tmp_path / "none.h5"
+    result.save(path, prob, DEMO_H5)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["info", str(path)])
+    text = capsys.readouterr().out
+    assert exit_info.value.code == 0
+    assert "no_feasible" in text
+    assert "NO FEASIBLE configuration found (violates impossible by 0.5" in text
+    assert "meets tau" not in text
 
 
 def test_elite_rule_on_hand_made_candidates(problem: PlacementProblem) -> None:
