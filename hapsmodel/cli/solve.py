@@ -28,7 +28,7 @@ from hapsmodel.problem import PlacementProblem
 from hapsmodel.ranging import preset
 from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
 from hapsmodel.scenario import Scenario
-from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, run
+from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run
 from hapsmodel.solvers.genetic import whole_number
 from hapsmodel.solvers.run import check_resumable, solver_options
 from hapsmodel.summaries import format_result_summary, result_summary
@@ -235,7 +235,11 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     "solvers",
     multiple=True,
     metavar="NAME",
-    help="Solver to run (repeat for several; default asdnsga2, nsga3 and mopso).",
+    help=(
+        "Solver to run (repeat for several; default "
+        f"{', '.join(DEFAULT_SOLVERS)}; installed: "
+        f"{', '.join(info.name for info in available_solvers())})."
+    ),
 )
 @click.option("--generations", type=int, help="Generations of every solver that has them (200).")
 @click.option("--pop-size", type=int, help="Population size, even and >= 4 (default 100).")
