@@ -1,9 +1,10 @@
 """Search chart of one HAPS: a bounded, continuous parameterisation of its feasible region.
 
-Chart coordinates ``(x, y, w)`` map to a HAPS position seen from the region centre:
+Chart coordinates ``(x, y, w)`` map to a HAPS position seen from the centre of a
+:class:`~hapsmodel.region.Region`:
 
-* ``rho = sqrt(x^2 + y^2) = (90 - el_deg) / (90 - mask_deg)``, so the zenith is the origin
-  and the elevation mask is the unit circle;
+* ``rho = sqrt(x^2 + y^2) = (90 - el_deg) / (90 - elevation_mask_deg)``, so the zenith is the
+  origin and the elevation mask is the unit circle;
 * ``azimuth = atan2(x, y)`` (clockwise from north: ``+y`` is north, ``+x`` east), so there is
   no wrap-around discontinuity at north, and all azimuths meet smoothly at the zenith;
 * ``w`` in ``[0, 1]``: ``alt_m = alt_min_m + w (alt_max_m - alt_min_m)`` (geodetic).
@@ -22,8 +23,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import geodesy
-from hapsmodel.constraints import check_region
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.region import Region, require_region
 
 __all__ = ["Chart", "clip", "decode", "encode"]
 
@@ -57,13 +58,7 @@ def clip(chart: ArrayLike) -> NDArray[np.float64]:
     return chart
 
 
-def decode(
-    chart: ArrayLike,
-    center_lla: ArrayLike,
-    mask_deg: float = 10.0,
-    alt_min_m: float = 18000.0,
-    alt_max_m: float = 22000.0,
-) -> NDArray[np.float64]:
+def decode(chart: ArrayLike, region: Region) -> NDArray[np.float64]:
     """Chart coordinates to ECEF positions.
 
     Points outside the valid set are clipped first (``decode(c) == decode(clip(c))``), so
@@ -75,49 +70,48 @@ def decode(
     ----------
     chart : array_like, shape (..., 3)
         ``(x, y, w)``.
-    center_lla : array_like, shape (3,)
-        Region centre (lat_deg, lon_deg, alt_m).
-    mask_deg, alt_min_m, alt_max_m : float
-        Elevation mask (deg) and altitude band (m).
+    region : Region
+        Centre, elevation mask and altitude band of the chart.
 
     Returns
     -------
     ndarray, shape (..., 3)
         ECEF metres.
     """
-    center, _ = check_region(center_lla, mask_deg, alt_min_m, alt_max_m)
+    region = require_region(region, "chart.decode")
     chart = clip(chart)
     x, y, w = chart[..., 0], chart[..., 1], chart[..., 2]
-    el_deg = 90.0 - np.hypot(x, y) * (90.0 - mask_deg)
+    el_deg = 90.0 - np.hypot(x, y) * (90.0 - region.elevation_mask_deg)
     az_deg = np.degrees(np.arctan2(x, y))  # the zenith (0, 0) gets azimuth 0: any works
-    alt_m = alt_min_m + w * (alt_max_m - alt_min_m)
-    return geodesy.point_at_azimuth_elevation(center, az_deg, el_deg, alt_m)
+    alt_m = region.alt_min_m + w * (region.alt_max_m - region.alt_min_m)
+    return geodesy.point_at_azimuth_elevation(region.center_lla, az_deg, el_deg, alt_m)
 
 
-def encode(
-    ecef_m: ArrayLike,
-    center_lla: ArrayLike,
-    mask_deg: float = 10.0,
-    alt_min_m: float = 18000.0,
-    alt_max_m: float = 22000.0,
-) -> NDArray[np.float64]:
+def encode(ecef_m: ArrayLike, region: Region) -> NDArray[np.float64]:
     """ECEF positions to chart coordinates (inverse of :func:`decode` on feasible points).
 
     Infeasible positions map outside the valid set (``rho > 1`` below the mask, ``w``
     outside ``[0, 1]`` out of the band); the result is not clipped.
+
+    Parameters
+    ----------
+    ecef_m : array_like, shape (..., 3)
+        ECEF metres.
+    region : Region
+        Centre, elevation mask and altitude band of the chart.
 
     Returns
     -------
     ndarray, shape (..., 3)
         ``(x, y, w)``.
     """
-    _, center_ecef = check_region(center_lla, mask_deg, alt_min_m, alt_max_m)
+    region = require_region(region, "chart.encode")
     ecef_m = np.asarray(ecef_m, float)
-    az_deg, el_deg = geodesy.azimuth_elevation(center_ecef, ecef_m)
+    az_deg, el_deg = geodesy.azimuth_elevation(region.center_ecef_m, ecef_m)
     _, _, alt_m = geodesy.ecef_to_lla(ecef_m)
-    rho = (90.0 - el_deg) / (90.0 - mask_deg)
+    rho = (90.0 - el_deg) / (90.0 - region.elevation_mask_deg)
     az = np.radians(az_deg)
-    w = (alt_m - alt_min_m) / (alt_max_m - alt_min_m)
+    w = (alt_m - region.alt_min_m) / (region.alt_max_m - region.alt_min_m)
     return np.stack([rho * np.sin(az), rho * np.cos(az), w], axis=-1)
 
 
@@ -127,33 +121,22 @@ class Chart:
 
     Parameters
     ----------
-    center_lla : tuple of float
-        Region centre (lat_deg, lon_deg, alt_m).
-    mask_deg : float
-        Elevation mask, degrees.
-    alt_min_m, alt_max_m : float
-        Geodetic altitude band, metres.
+    region : Region
+        Centre, elevation mask and altitude band.
     """
 
-    center_lla: tuple[float, float, float]
-    mask_deg: float = 10.0
-    alt_min_m: float = 18000.0
-    alt_max_m: float = 22000.0
+    region: Region
 
     def __post_init__(self) -> None:
-        center, _ = check_region(self.center_lla, self.mask_deg, self.alt_min_m, self.alt_max_m)
-        object.__setattr__(self, "center_lla", tuple(float(v) for v in center))
-
-    def _region(self) -> tuple[tuple[float, float, float], float, float, float]:
-        return self.center_lla, self.mask_deg, self.alt_min_m, self.alt_max_m
+        require_region(self.region, "Chart")
 
     def encode(self, ecef_m: ArrayLike) -> NDArray[np.float64]:
         """ECEF (..., 3) to chart (..., 3); see :func:`encode`."""
-        return encode(ecef_m, *self._region())
+        return encode(ecef_m, self.region)
 
     def decode(self, chart: ArrayLike) -> NDArray[np.float64]:
         """Chart (..., 3) to ECEF (..., 3), clipping first; see :func:`decode`."""
-        return decode(chart, *self._region())
+        return decode(chart, self.region)
 
     @staticmethod
     def clip(chart: ArrayLike) -> NDArray[np.float64]:

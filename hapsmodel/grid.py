@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import geodesy
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.region import Region, require_region, validated_center_lla
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "CandidateGrid", "GridChunk"]
 
@@ -144,7 +145,7 @@ class CandidateGrid:
     alt_max_m: float = 22000.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center_lla", _validated_center(self.center_lla))
+        object.__setattr__(self, "center_lla", validated_center_lla(self.center_lla))
         for name in (
             "az_step_deg",
             "el_step_deg",
@@ -156,6 +157,27 @@ class CandidateGrid:
         ):
             object.__setattr__(self, name, _finite_float(name, getattr(self, name)))
         self._validate_ranges()
+
+    @classmethod
+    def for_region(cls, region: Region, **steps: float) -> CandidateGrid:
+        """The grid of a region: rays from its centre, elevations from its mask, altitudes
+        spanning its band.
+
+        Parameters
+        ----------
+        region : Region
+        **steps : float
+            ``az_step_deg``, ``el_step_deg``, ``el_max_deg`` and ``alt_step_m``, defaulting as
+            in the constructor.
+        """
+        region = require_region(region, "CandidateGrid.for_region")
+        return cls(
+            region.center_lla,
+            el_min_deg=region.elevation_mask_deg,
+            alt_min_m=region.alt_min_m,
+            alt_max_m=region.alt_max_m,
+            **steps,
+        )
 
     def _validate_ranges(self) -> None:
         for name in ("az_step_deg", "el_step_deg", "alt_step_m"):
@@ -380,20 +402,3 @@ def _positive_int(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
         raise InvalidInputError(f"{name} must be a positive integer, got {value!r}")
     return int(value)
-
-
-def _validated_center(center_lla: ArrayLike) -> tuple[float, float, float]:
-    try:
-        center = np.asarray(center_lla, dtype=float)
-    except (TypeError, ValueError):
-        center = np.full(1, np.nan)
-    if center.shape != (3,) or not np.all(np.isfinite(center)):
-        raise InvalidInputError(
-            f"center_lla must be 3 finite numbers (lat_deg, lon_deg, alt_m), got {center_lla!r}"
-        )
-    if abs(center[0]) > 90.0:
-        raise InvalidInputError(
-            f"center latitude {center[0]} deg is outside [-90, 90]; pass latitude first and "
-            "in degrees (lat_deg, lon_deg, alt_m)"
-        )
-    return float(center[0]), float(center[1]), float(center[2])

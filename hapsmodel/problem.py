@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import geodesy
 from hapsmodel.chart import Chart
-from hapsmodel.constraints import ConstraintSet, builtin_constraints
+from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.objective import (
     ReceiverSet,
@@ -30,6 +30,7 @@ from hapsmodel.objective import (
 from hapsmodel.peb import SatelliteFim
 from hapsmodel.projection import project_configuration
 from hapsmodel.ranging import ErrorPreset, preset
+from hapsmodel.region import Region
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim
 
@@ -151,33 +152,25 @@ class PlacementProblem:
         self.threshold_m = _threshold(
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
-        self.constraints = ConstraintSet(
-            builtin_constraints(
-                tuple(self.center_lla), s.elevation_mask_deg, s.alt_min_m, s.alt_max_m
-            )
-        )
+        self.constraints = ConstraintSet(self.region)
 
     # ------------------------------------------------------------------ data views
 
-    @property
-    def center_lla(self) -> NDArray[np.float64]:
-        """Region center (lat_deg, lon_deg, h_m)."""
-        return self.scenario.center_lla
+    @cached_property
+    def region(self) -> Region:
+        """Where a HAPS may fly: the scenario's center, elevation mask and altitude band."""
+        s = self.scenario.settings
+        return Region(self.scenario.center_lla, s.elevation_mask_deg, s.alt_min_m, s.alt_max_m)
 
     @property
     def elevation_mask_deg(self) -> float:
         """Elevation mask for satellites and HAPS, and the cone's half-opening complement."""
-        return float(self.scenario.settings.elevation_mask_deg)
-
-    @property
-    def alt_band_m(self) -> tuple[float, float]:
-        """Geodetic altitude band of the HAPS (metres)."""
-        return (float(self.scenario.settings.alt_min_m), float(self.scenario.settings.alt_max_m))
+        return self.region.elevation_mask_deg
 
     @cached_property
     def chart(self) -> Chart:
         """Search chart of one HAPS (see :mod:`hapsmodel.chart`)."""
-        return Chart(tuple(self.center_lla), self.elevation_mask_deg, *self.alt_band_m)
+        return Chart(self.region)
 
     @cached_property
     def snapshot_indices(self) -> NDArray[np.int64]:
@@ -309,12 +302,12 @@ class PlacementProblem:
         self, az_deg: ArrayLike, el_deg: ArrayLike, alt_m: ArrayLike
     ) -> NDArray[np.float64]:
         """ECEF positions of HAPS given by azimuth/elevation/altitude from the region center."""
-        return geodesy.point_at_azimuth_elevation(tuple(self.center_lla), az_deg, el_deg, alt_m)
+        return geodesy.point_at_azimuth_elevation(self.region.center_lla, az_deg, el_deg, alt_m)
 
     def describe(self, configuration: ArrayLike) -> dict[str, NDArray[np.float64]]:
         """Azimuth, elevation (from the region center) and geodetic altitude of each HAPS."""
         pos = np.asarray(configuration, float).reshape(-1, 3)
-        az_deg, el_deg = geodesy.azimuth_elevation(geodesy.lla_to_ecef(*self.center_lla), pos)
+        az_deg, el_deg = geodesy.azimuth_elevation(self.region.center_ecef_m, pos)
         return {
             "az_deg": az_deg,
             "el_deg": el_deg,
@@ -401,9 +394,7 @@ class PlacementProblem:
     def project(self, configuration: ArrayLike) -> NDArray[np.float64]:
         """Nearest feasible configuration (Euclidean in ECEF); see :mod:`hapsmodel.projection`."""
         pos = np.asarray(configuration, float).reshape(-1, 3)
-        return project_configuration(
-            pos, self.constraints, tuple(self.center_lla), self.elevation_mask_deg, *self.alt_band_m
-        )
+        return project_configuration(pos, self.constraints)
 
     def elite(
         self, avg_peb_m: ArrayLike, n_haps: ArrayLike, feasible: ArrayLike | None = None

@@ -15,8 +15,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import geodesy
-from hapsmodel.constraints import FEASIBILITY_TOL, ConstraintSet, check_region
+from hapsmodel.compiled_constraint import FEASIBILITY_TOL
+from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.region import Region, require_region
 
 __all__ = ["project_builtin", "project_configuration"]
 
@@ -37,33 +39,26 @@ _IPOPT_OPTIONS = {
 
 
 @dataclass(frozen=True)
-class _Region:
-    """The built-in region in the centre's frame (rows of ``rot``: east, north, up)."""
+class _Frame:
+    """A region with its centre's frame (rows of ``rot``: east, north, up)."""
 
-    center_lla: NDArray[np.float64]
-    center_ecef_m: NDArray[np.float64]
+    region: Region
     rot: NDArray[np.float64]
-    mask_deg: float
-    alt_min_m: float
-    alt_max_m: float
 
     @classmethod
-    def build(
-        cls, center_lla: ArrayLike, mask_deg: float, alt_min_m: float, alt_max_m: float
-    ) -> _Region:
-        center, center_ecef = check_region(center_lla, mask_deg, alt_min_m, alt_max_m)
+    def of(cls, region: Region) -> _Frame:
         # the frame of geodesy.azimuth_elevation, which the elevation constraint shares
-        lat_deg, lon_deg, _ = geodesy.ecef_to_lla(center_ecef)
-        rot = geodesy.enu_rotation(lat_deg, lon_deg)
-        return cls(center, center_ecef, rot, float(mask_deg), float(alt_min_m), float(alt_max_m))
+        lat_deg, lon_deg, _ = geodesy.ecef_to_lla(region.center_ecef_m)
+        return cls(region, geodesy.enu_rotation(lat_deg, lon_deg))
 
     def in_cone(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
-        _, el_deg = geodesy.azimuth_elevation(self.center_ecef_m, points)
-        return el_deg >= self.mask_deg - _EL_TOL_DEG
+        _, el_deg = geodesy.azimuth_elevation(self.region.center_ecef_m, points)
+        return el_deg >= self.region.elevation_mask_deg - _EL_TOL_DEG
 
     def in_band(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
         _, _, alt_m = geodesy.ecef_to_lla(points)
-        return (alt_m >= self.alt_min_m - _ALT_TOL_M) & (alt_m <= self.alt_max_m + _ALT_TOL_M)
+        lower_m, upper_m = self.region.alt_min_m, self.region.alt_max_m
+        return (alt_m >= lower_m - _ALT_TOL_M) & (alt_m <= upper_m + _ALT_TOL_M)
 
 
 def _points(points_ecef_m: ArrayLike, what: str) -> NDArray[np.float64]:
@@ -75,47 +70,53 @@ def _points(points_ecef_m: ArrayLike, what: str) -> NDArray[np.float64]:
     return points
 
 
-def _altitude_clamp(region: _Region, points: NDArray[np.float64]) -> NDArray[np.float64]:
+def _altitude_clamp(frame: _Frame, points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Nearest point of the altitude band: same latitude/longitude, altitude clipped."""
     lat_deg, lon_deg, alt_m = geodesy.ecef_to_lla(points)
-    return geodesy.lla_to_ecef(lat_deg, lon_deg, np.clip(alt_m, region.alt_min_m, region.alt_max_m))
+    alt_m = np.clip(alt_m, frame.region.alt_min_m, frame.region.alt_max_m)
+    return geodesy.lla_to_ecef(lat_deg, lon_deg, alt_m)
 
 
-def _cone_projection(region: _Region, points: NDArray[np.float64]) -> NDArray[np.float64]:
+def _cone_projection(frame: _Frame, points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Nearest point of the cone surface: foot on the generator in the point's azimuth plane."""
-    enu = (points - region.center_ecef_m) @ region.rot.T
+    center_ecef_m = frame.region.center_ecef_m
+    enu = (points - center_ecef_m) @ frame.rot.T
     horizontal = np.hypot(enu[:, 0], enu[:, 1])
     on_axis = horizontal == 0.0  # any generator is nearest; take the northern one
     safe = np.where(on_axis, 1.0, horizontal)
     east = np.where(on_axis, 0.0, enu[:, 0] / safe)
     north = np.where(on_axis, 1.0, enu[:, 1] / safe)
-    cos_m, sin_m = np.cos(np.radians(region.mask_deg)), np.sin(np.radians(region.mask_deg))
+    mask_rad = np.radians(frame.region.elevation_mask_deg)
+    cos_m, sin_m = np.cos(mask_rad), np.sin(mask_rad)
     generator = np.stack([cos_m * east, cos_m * north, np.full_like(east, sin_m)], axis=-1)
     t_m = np.maximum(0.0, np.einsum("ij,ij->i", enu, generator))  # apex when behind it
-    return region.center_ecef_m + (t_m[:, None] * generator) @ region.rot
+    return center_ecef_m + (t_m[:, None] * generator) @ frame.rot
 
 
-def _corner(region: _Region, az_deg: NDArray[np.float64], alt_m: float) -> NDArray[np.float64]:
-    return geodesy.point_at_azimuth_elevation(region.center_lla, az_deg, region.mask_deg, alt_m)
+def _corner(frame: _Frame, az_deg: NDArray[np.float64], alt_m: float) -> NDArray[np.float64]:
+    region = frame.region
+    return geodesy.point_at_azimuth_elevation(
+        region.center_lla, az_deg, region.elevation_mask_deg, alt_m
+    )
 
 
 def _nearest_corner(
-    region: _Region, points: NDArray[np.float64], alt_m: float
+    frame: _Frame, points: NDArray[np.float64], alt_m: float
 ) -> NDArray[np.float64]:
     """Nearest point of the corner curve (elevation = mask, altitude = alt_m) to each point.
 
     The distance is unimodal in azimuth around the curve: a coarse scan starting at the
     point's own azimuth picks the basin, golden-section search refines it.
     """
-    enu = (points - region.center_ecef_m) @ region.rot.T
+    enu = (points - frame.region.center_ecef_m) @ frame.rot.T
     az0_deg = np.degrees(np.arctan2(enu[:, 0], enu[:, 1]))
     step_deg = 360.0 / _SCAN
     grid = az0_deg[:, None] + step_deg * np.arange(_SCAN)[None, :]
-    dist2 = np.sum((_corner(region, grid, alt_m) - points[:, None, :]) ** 2, axis=-1)
+    dist2 = np.sum((_corner(frame, grid, alt_m) - points[:, None, :]) ** 2, axis=-1)
     best = grid[np.arange(len(points)), np.argmin(dist2, axis=1)]
 
     def cost(az_deg: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.sum((_corner(region, az_deg, alt_m) - points) ** 2, axis=-1)
+        return np.sum((_corner(frame, az_deg, alt_m) - points) ** 2, axis=-1)
 
     lo, hi = best - step_deg, best + step_deg
     c, d = hi - _INV_PHI * (hi - lo), lo + _INV_PHI * (hi - lo)
@@ -133,7 +134,7 @@ def _nearest_corner(
         )
     refined = np.where(fc < fd, c, d)
     az_deg = np.where(np.minimum(fc, fd) <= cost(best), refined, best)
-    return _corner(region, az_deg, alt_m)
+    return _corner(frame, az_deg, alt_m)
 
 
 def _nearest(points: NDArray[np.float64], *candidates: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -142,18 +143,12 @@ def _nearest(points: NDArray[np.float64], *candidates: NDArray[np.float64]) -> N
     return stack[np.argmin(dist2, axis=0), np.arange(len(points))]
 
 
-def project_builtin(
-    points_ecef_m: ArrayLike,
-    center_lla: ArrayLike,
-    mask_deg: float = 10.0,
-    alt_min_m: float = 18000.0,
-    alt_max_m: float = 22000.0,
-) -> NDArray[np.float64]:
+def project_builtin(points_ecef_m: ArrayLike, region: Region) -> NDArray[np.float64]:
     """Nearest point (Euclidean, ECEF) of the built-in feasible region, for every point.
 
-    The region is ``F = K & S`` with the cone ``K = {el_deg >= mask_deg}`` (apex the centre
-    ``c``, axis its geodetic up vector ``u``, exactly circular in the centre's frame) and the
-    shell ``S = {alt_min_m <= h <= alt_max_m}`` of geodetic altitude ``h``.
+    The region is ``F = K & S`` with the cone ``K = {el_deg >= elevation_mask_deg}`` (apex the
+    centre ``c``, axis its geodetic up vector ``u``, exactly circular in the centre's frame)
+    and the shell ``S = {alt_min_m <= h <= alt_max_m}`` of geodetic altitude ``h``.
 
     Derivation (closed form). Let ``x`` be a point and ``p*`` its nearest point of ``F``.
 
@@ -186,34 +181,32 @@ def project_builtin(
     ----------
     points_ecef_m : array_like, shape (..., 3)
         ECEF metres.
-    center_lla : array_like, shape (3,)
-        Region centre (lat_deg, lon_deg, alt_m).
-    mask_deg, alt_min_m, alt_max_m : float
-        Elevation mask (deg) and geodetic altitude band (m).
+    region : Region
+        Centre, elevation mask and geodetic altitude band.
 
     Returns
     -------
     ndarray, shape (..., 3)
         The nearest feasible points, ECEF metres; feasible inputs are returned unchanged.
     """
-    region = _Region.build(center_lla, mask_deg, alt_min_m, alt_max_m)
+    frame = _Frame.of(require_region(region, "project_builtin"))
     points = _points(points_ecef_m, "points_ecef_m")
     flat = points.reshape(-1, 3)
     out = flat.copy()
-    todo = ~(region.in_cone(flat) & region.in_band(flat))
-    for project, accept in ((_altitude_clamp, region.in_cone), (_cone_projection, region.in_band)):
+    todo = ~(frame.in_cone(flat) & frame.in_band(flat))
+    for project, accept in ((_altitude_clamp, frame.in_cone), (_cone_projection, frame.in_band)):
         index = np.flatnonzero(todo)
         if index.size == 0:
             break
-        candidate = project(region, flat[index])
+        candidate = project(frame, flat[index])
         ok = accept(candidate)
         out[index[ok]] = candidate[ok]
         todo[index[ok]] = False
     index = np.flatnonzero(todo)
     if index.size:
         rest = flat[index]
-        lower = _nearest_corner(region, rest, region.alt_min_m)
-        upper = _nearest_corner(region, rest, region.alt_max_m)
+        lower = _nearest_corner(frame, rest, region.alt_min_m)
+        upper = _nearest_corner(frame, rest, region.alt_max_m)
         out[index] = _nearest(rest, lower, upper)
     return out.reshape(points.shape)
 
@@ -221,25 +214,6 @@ def project_builtin(
 # --------------------------------------------------------------------------------------------
 # Whole configurations with user constraints
 # --------------------------------------------------------------------------------------------
-
-
-def _check_same_region(
-    constraint_set: ConstraintSet,
-    center_lla: ArrayLike,
-    mask_deg: float,
-    alt_min_m: float,
-    alt_max_m: float,
-) -> None:
-    own = constraint_set.region
-    if own is None:  # built-ins that record no region: nothing to compare
-        return
-    given = np.array([*np.asarray(center_lla, float).reshape(-1), mask_deg, alt_min_m, alt_max_m])
-    own = np.asarray(own, float)
-    if given.shape != own.shape or not np.allclose(given, own, rtol=0.0, atol=1e-9):
-        raise InvalidInputError(
-            "project_configuration got a centre/mask/altitude band different from the "
-            "constraint set's; pass the same region to both (or build the set from it)"
-        )
 
 
 def _build_solver(constraint_set: ConstraintSet, n: int) -> tuple[Any, NDArray, NDArray]:
@@ -285,17 +259,12 @@ def _initial_offsets_km(start_m: NDArray, anchor_m: NDArray) -> NDArray:
 
 
 def project_configuration(
-    positions_ecef_m: ArrayLike,
-    constraint_set: ConstraintSet,
-    center_lla: ArrayLike,
-    mask_deg: float = 10.0,
-    alt_min_m: float = 18000.0,
-    alt_max_m: float = 22000.0,
+    positions_ecef_m: ArrayLike, constraint_set: ConstraintSet
 ) -> NDArray[np.float64]:
     """Nearest configuration satisfying the built-in and the user geometry constraints.
 
     Without user per-HAPS or pair constraints this is :func:`project_builtin` per HAPS
-    (exact). Otherwise the closed form is the start of an IPOPT solve of
+    (exact) on the set's region. Otherwise the closed form is the start of an IPOPT solve of
 
         min sum_i |p_i - p0_i|^2  s.t.  every constraint of ``constraint_set``
 
@@ -313,9 +282,7 @@ def project_configuration(
     positions_ecef_m : array_like, shape (n, 3)
         ECEF metres of the n HAPS.
     constraint_set : ConstraintSet
-        Built for the same region as the other arguments.
-    center_lla, mask_deg, alt_min_m, alt_max_m
-        The built-in region (see :func:`project_builtin`).
+        Its region (:attr:`ConstraintSet.region`) is the built-in region of the projection.
 
     Returns
     -------
@@ -327,8 +294,7 @@ def project_configuration(
         raise InvalidInputError(
             f"positions_ecef_m must have shape (n, 3) for one configuration, got {positions.shape}"
         )
-    _check_same_region(constraint_set, center_lla, mask_deg, alt_min_m, alt_max_m)
-    start = project_builtin(positions, center_lla, mask_deg, alt_min_m, alt_max_m)
+    start = project_builtin(positions, constraint_set.region)
     n = len(positions)
     if n == 0 or not constraint_set.has_user_geometry:
         return start

@@ -7,19 +7,20 @@ import numpy as np
 import pytest
 
 from hapsmodel import geodesy as g
+from hapsmodel.compiled_constraint import FEASIBILITY_TOL, compile_constraint
 from hapsmodel.constraints import (
-    FEASIBILITY_TOL,
     ConstraintSet,
     azimuth_keep_out,
-    builtin_constraints,
-    compile_constraint,
     max_slant_range_m,
     min_separation_deg,
     min_separation_m,
 )
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.region import Region
+from hapsmodel.region_constraints import builtin_constraints
 
 WALL_STREET = (40.7066, -74.0105, 10.0)
+REGION = Region(WALL_STREET)
 CENTER_ECEF = g.lla_to_ecef(*WALL_STREET)
 
 
@@ -54,7 +55,8 @@ def test_builtin_values_equal_the_geodesy_functions() -> None:
         axis=-1,
     )
     points = g.enu_to_ecef(enu, WALL_STREET)
-    elevation, band = builtin_constraints(WALL_STREET, 12.5, 18e3, 22e3)
+    region = Region(WALL_STREET, 12.5, 18e3, 22e3)
+    elevation, band = builtin_constraints(region)
     assert (elevation.name, elevation.units, band.name, band.units) == (
         "elevation_mask",
         "deg",
@@ -62,6 +64,7 @@ def test_builtin_values_equal_the_geodesy_functions() -> None:
         "m",
     )
     assert elevation.builtin and band.builtin
+    assert elevation.region is region and band.region is region
     _, el_deg = g.azimuth_elevation(CENTER_ECEF, points)
     _, _, alt_m = g.ecef_to_lla(points)
     g_el = np.asarray(elevation.function.map(1000)(points.T)).ravel()
@@ -72,7 +75,7 @@ def test_builtin_values_equal_the_geodesy_functions() -> None:
 
 
 def test_elevation_and_altitude_amounts() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     low = _amounts(cs, _at(30.0, 5.0, 20e3))
     assert low["elevation_mask"] == pytest.approx(5.0, abs=1e-9)
     assert low["altitude_band"] == 0.0
@@ -85,7 +88,7 @@ def test_elevation_and_altitude_amounts() -> None:
 
 
 def test_min_separation_amount_in_metres() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(min_separation_m(20e3), "pair", "min_sep")
     p = _at(0.0, 60.0, 20e3)
     east = g.enu_rotation(WALL_STREET[0], WALL_STREET[1])[0]
@@ -97,7 +100,7 @@ def test_min_separation_amount_in_metres() -> None:
 
 
 def test_min_separation_deg_uses_the_angle_at_the_center() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(min_separation_deg(20.0, WALL_STREET), "pair", "min_angle")
     p, q = _at(0.0, 45.0, 20e3), _at(10.0, 45.0, 20e3)
     u, v = p - CENTER_ECEF, q - CENTER_ECEF
@@ -121,7 +124,7 @@ def test_min_separation_deg_uses_the_angle_at_the_center() -> None:
 def test_azimuth_keep_out_inside_the_sector(
     sector: tuple[float, float], az_deg: float, angle_from_mid_deg: float, half_deg: float
 ) -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(azimuth_keep_out(*sector, WALL_STREET), "haps", "keep_out")
     p = _at(az_deg, 40.0, 20e3)
     expected = _horizontal_m(p) * (
@@ -136,14 +139,14 @@ def test_azimuth_keep_out_inside_the_sector(
     [((350.0, 20.0), 340.0), ((350.0, 20.0), 25.0), ((350.0, 20.0), 180.0), ((90.0, 180.0), 200.0)],
 )
 def test_azimuth_keep_out_outside_the_sector(sector: tuple[float, float], az_deg: float) -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(azimuth_keep_out(*sector, WALL_STREET), "haps", "keep_out")
     assert _amounts(cs, _at(az_deg, 40.0, 20e3))["keep_out"] == 0.0
     assert _amounts(cs, _at(0.0, 90.0, 20e3))["keep_out"] == 0.0  # the zenith has no azimuth
 
 
 def test_max_slant_range_amount() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(max_slant_range_m(100e3, WALL_STREET), "haps", "range")
     p = _at(77.0, 10.0, 20e3)
     slant_m = np.linalg.norm(p - CENTER_ECEF)
@@ -156,7 +159,7 @@ def test_max_slant_range_amount() -> None:
 
 
 def test_padded_population_with_different_counts() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(min_separation_m(20e3), "pair", "min_sep")
     east = g.enu_rotation(WALL_STREET[0], WALL_STREET[1])[0]
     ok = [_at(az, 50.0, 20e3) for az in (0.0, 90.0, 180.0, 270.0)]
@@ -175,7 +178,7 @@ def test_padded_population_with_different_counts() -> None:
 
 
 def test_batched_violations_equal_one_configuration_at_a_time() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(min_separation_m(60e3), "pair", "min_sep")
     cs.add(azimuth_keep_out(350.0, 20.0, WALL_STREET), "haps", "keep_out")
     cs.add(lambda P: ca.sum2(P[2, :]) / P.shape[1] <= CENTER_ECEF[2] + 1e3, "configuration", "z")
@@ -196,7 +199,7 @@ def test_batched_violations_equal_one_configuration_at_a_time() -> None:
 
 
 def test_equality_constraints_and_vector_comparisons() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     alt = g.geodetic_altitude_m_casadi
     cs.add(lambda p: alt(p) == 20e3, "haps", "alt_20km")
     mixed = cs.add(lambda p: ca.vertcat(alt(p) <= 21e3, alt(p) == 19e3), "haps", "mixed")
@@ -211,7 +214,7 @@ def test_equality_constraints_and_vector_comparisons() -> None:
 
 
 def test_configuration_equality_is_evaluated_per_count() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     alt = g.geodetic_altitude_m_casadi
 
     def mean_altitude(P: ca.SX) -> ca.SX:
@@ -229,7 +232,7 @@ def test_configuration_equality_is_evaluated_per_count() -> None:
 
 
 def test_feasibility_tolerance() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     inside = _at(0.0, 60.0, 22e3 + 0.5 * FEASIBILITY_TOL)
     outside = _at(0.0, 60.0, 22e3 + 2.0 * FEASIBILITY_TOL)
     pop = np.stack([inside, outside])[:, None]
@@ -240,7 +243,7 @@ def test_feasibility_tolerance() -> None:
 
 
 def test_set_contents() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     assert cs.names == ["elevation_mask", "altitude_band"]
     assert not cs.has_user_geometry
     cs.add(min_separation_m(1e3), "pair", "sep")
@@ -253,12 +256,11 @@ def test_set_contents() -> None:
     np.testing.assert_array_equal([lower, upper], [[0.0], [np.inf]])
 
 
-def test_set_from_a_list_of_builtins() -> None:
-    cs = ConstraintSet(builtin_constraints(WALL_STREET, 12.0, 17e3, 21e3))
+def test_set_of_a_region() -> None:
+    cs = ConstraintSet(Region(WALL_STREET, 12.0, 17e3, 21e3))
     assert cs.names == ["elevation_mask", "altitude_band"]
-    assert cs.region == (*WALL_STREET, 12.0, 17e3, 21e3)
-    assert cs.mask_deg == 12.0 and cs.alt_max_m == 21e3
-    np.testing.assert_array_equal(cs.center_lla, WALL_STREET)
+    assert cs.region == Region(WALL_STREET, 12.0, 17e3, 21e3)
+    assert all(c.region is cs.region for c in cs if c.builtin)
     amounts = _amounts(cs, _at(0.0, 11.0, 21.5e3))
     assert amounts["elevation_mask"] == pytest.approx(1.0, abs=1e-9)
     assert amounts["altitude_band"] == pytest.approx(500.0, abs=1e-6)
@@ -286,7 +288,7 @@ def test_set_from_a_list_of_builtins() -> None:
     ],
 )
 def test_bad_constraints_raise_naming_the_constraint(fn: object, kind: str, fragment: str) -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     with pytest.raises(InvalidInputError) as info:
         cs.add(fn, kind, "my_rule")
     assert "'my_rule'" in str(info.value)
@@ -300,7 +302,7 @@ def test_bool_message_suggests_a_comparison() -> None:
 
 
 def test_duplicate_and_invalid_names() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     cs.add(min_separation_m(1e3), "pair", "sep")
     with pytest.raises(InvalidInputError, match="a constraint named 'sep' already exists"):
         cs.add(min_separation_m(2e3), "pair", "sep")
@@ -312,7 +314,7 @@ def test_duplicate_and_invalid_names() -> None:
 
 
 def test_configuration_errors_name_the_constraint_and_count() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     third = cs.add(lambda P: P[2, 2] >= 0.0, "configuration", "third_haps")
     assert third.function_for(3).n_in() == 1
     with pytest.raises(
@@ -332,12 +334,17 @@ def test_factory_arguments_are_checked() -> None:
         azimuth_keep_out(10, 10, WALL_STREET)
     with pytest.raises(InvalidInputError, match="center_lla"):
         max_slant_range_m(1e3, (1.0, 2.0))
-    with pytest.raises(InvalidInputError, match="alt_min_m < alt_max_m"):
-        ConstraintSet(WALL_STREET, alt_min_m=22e3, alt_max_m=18e3)
+    with pytest.raises(InvalidInputError, match=r"latitude 95\.0 deg"):
+        min_separation_deg(10.0, (95.0, 0.0, 0.0))
+
+
+def test_set_needs_a_region() -> None:
+    with pytest.raises(InvalidInputError, match=r"ConstraintSet needs a hapsmodel\.region\.Region"):
+        ConstraintSet(WALL_STREET)  # type: ignore[arg-type]
 
 
 def test_population_shape_errors() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(REGION)
     with pytest.raises(InvalidInputError, match=r"shape \(P, n_max, 3\)"):
         cs.violations(np.zeros((4, 3)))
     pop = np.full((1, 2, 3), np.nan)

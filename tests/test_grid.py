@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from hapsmodel import geodesy
+from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.grid import CandidateGrid, GridChunk
+from hapsmodel.region import Region
 
 WALL_STREET_LLA = (40.7066, -74.0105, 8.4)
 N_DEFAULT = 14_400_000
@@ -102,6 +104,25 @@ def test_single_value_axes() -> None:
     assert grid.shape == (1, 1, 1)
     ecef_m = grid.position([0])
     assert_feasible(grid, ecef_m, np.array([0.0]), np.array([45.0]), np.array([18000.0]))
+
+
+def test_grid_of_a_region_spans_its_cone_and_band() -> None:
+    region = Region(WALL_STREET_LLA, 15.0, 19e3, 21e3)
+    grid = CandidateGrid.for_region(region, az_step_deg=10.0, el_step_deg=5.0)
+    assert grid == CandidateGrid(
+        WALL_STREET_LLA,
+        az_step_deg=10.0,
+        el_step_deg=5.0,
+        el_min_deg=15.0,
+        alt_min_m=19e3,
+        alt_max_m=21e3,
+    )
+    _, el_deg, alt_m = grid.axes()
+    assert (el_deg[0], el_deg[-1]) == (15.0, 85.0)
+    np.testing.assert_array_equal(alt_m, [19e3, 20e3, 21e3])
+    assert ConstraintSet(region).is_feasible(grid.materialize(workers=1)[:, None]).all()
+    with pytest.raises(InvalidInputError, match=r"CandidateGrid\.for_region needs a"):
+        CandidateGrid.for_region(WALL_STREET_LLA)  # type: ignore[arg-type]
 
 
 # -------------------------------------------------------------------------- validation

@@ -13,6 +13,8 @@ import pytest
 import hapsmodel as hm
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.projection import project_builtin
+from hapsmodel.region import Region
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_H5 = REPO / "scenarios" / "demo.h5"
@@ -85,10 +87,22 @@ def test_elite_rule() -> None:
     assert none == hm.Elite(1, 2, 19.0, False)  # flagged: no candidate meets tau
 
 
+def test_one_region_for_the_chart_the_constraints_and_the_projection(demo: hm.Scenario) -> None:
+    prob = hm.PlacementProblem(demo)
+    s = demo.settings
+    assert prob.region == Region(demo.center_lla, s.elevation_mask_deg, s.alt_min_m, s.alt_max_m)
+    assert prob.chart.region is prob.region and prob.constraints.region is prob.region
+    assert prob.elevation_mask_deg == s.elevation_mask_deg
+    above = prob.haps_at([30.0], [45.0], [30e3])
+    fixed = prob.project(above)
+    np.testing.assert_allclose(prob.describe(fixed)["alt_m"], s.alt_max_m, atol=1e-6)
+    np.testing.assert_array_equal(fixed, project_builtin(above, prob.region))
+
+
 def test_user_constraints_through_the_problem(demo: hm.Scenario) -> None:
     prob = hm.PlacementProblem(demo)
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 30e3, name="min_separation_m")
-    prob.subject_to(hm.constraints.max_slant_range_m(80e3, prob.center_lla))
+    prob.subject_to(hm.constraints.max_slant_range_m(80e3, prob.region.center_lla))
     clustered = prob.haps_at([0, 5, 10, 15], [50, 50, 50, 50], [20e3] * 4)
     amounts = prob.violations(clustered)
     assert amounts["min_separation_m"] > 25e3 and amounts["max_slant_range_m"] == 0
@@ -141,18 +155,17 @@ def test_evaluate_json_without_haps_reproduces_info(capsys: pytest.CaptureFixtur
 
 
 def test_evaluate_reports_violations_and_bad_haps(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out, _ = _run(
-        capsys, "evaluate", str(DEMO_H5), "--haps", "10,60,20", "--haps", "200,6.5,25", "--json"
-    )
+    two_haps = ("--haps", "10,60,20000", "--haps", "200,6.5,25000")
+    code, out, _ = _run(capsys, "evaluate", str(DEMO_H5), *two_haps, "--json")
     report = json.loads(out)
     assert code == 0 and report["avg_peb_m"] < report["sat_only_avg_peb_m"]
     assert report["violations"]["elevation_mask"] == pytest.approx(3.5, abs=1e-6)
     assert report["violations"]["altitude_band"] == pytest.approx(3000.0, abs=1e-3)
     assert report["feasible"] is False
-    code, out, _ = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "200,6.5,25")
+    code, out, _ = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "200,6.5,25000")
     assert code == 0 and "elevation_mask by 3.5 deg" in out and "avg PEB" in out
     for bad in ("10,60", "a,b,c", "10;60;20"):
         code, _, err = _run(capsys, "evaluate", str(DEMO_H5), "--haps", bad)
-        assert code == 2 and "AZ_DEG,EL_DEG,ALT_KM" in err and len(err.strip().splitlines()) == 1
-    code, _, err = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "10,-5,20")
+        assert code == 2 and "AZ_DEG,EL_DEG,ALT_M" in err and len(err.strip().splitlines()) == 1
+    code, _, err = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "10,-5,20000")
     assert code == 2 and "elevation" in err

@@ -11,10 +11,17 @@ from hapsmodel.chart import Chart
 from hapsmodel.constraints import ConstraintSet, max_slant_range_m, min_separation_m
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.projection import project_builtin, project_configuration
+from hapsmodel.region import Region
 
 WALL_STREET = (40.7066, -74.0105, 10.0)
 SYDNEY = (-33.8688, 151.2093, 45.0)
 MASK_DEG, ALT_MIN_M, ALT_MAX_M = 10.0, 18e3, 22e3
+WALL_STREET_REGION = Region(WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+SYDNEY_REGION = Region(SYDNEY, 15.0, 17e3, 21e3)
+
+
+def _region(center: tuple[float, float, float]) -> Region:
+    return Region(center, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
 
 
 def _ray(center: tuple[float, float, float], az_deg: float, el_deg: float, range_m: float):
@@ -59,7 +66,7 @@ def _test_points(center: tuple[float, float, float]) -> dict[str, np.ndarray]:
 
 
 def _feasible(center: tuple[float, float, float], points: np.ndarray) -> np.ndarray:
-    cs = ConstraintSet(center, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    cs = ConstraintSet(_region(center))
     return cs.is_feasible(np.asarray(points)[:, None])
 
 
@@ -73,7 +80,7 @@ def _el_alt(center: tuple[float, float, float], points: np.ndarray):
 
 @pytest.mark.parametrize("center", [WALL_STREET, SYDNEY])
 def test_chart_round_trip(center: tuple[float, float, float]) -> None:
-    chart = Chart(center, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    chart = Chart(_region(center))
     rng = np.random.default_rng(0)
     coords = chart.clip(rng.uniform(-1, 1, (5000, 3)) * [1, 1, 0.5] + [0, 0, 0.5])
     coords[:3] = [[0.0, 0.0, 0.3], [0.0, 1.0, 0.0], [-1.0, 0.0, 1.0]]
@@ -88,7 +95,7 @@ def test_chart_round_trip(center: tuple[float, float, float]) -> None:
 
 
 def test_chart_clip_and_bounds() -> None:
-    chart = Chart(SYDNEY, 15.0, 17e3, 21e3)
+    chart = Chart(SYDNEY_REGION)
     lower, upper = chart.bounds()
     np.testing.assert_array_equal(lower, [-1, -1, 0])
     np.testing.assert_array_equal(upper, [1, 1, 1])
@@ -100,7 +107,7 @@ def test_chart_clip_and_bounds() -> None:
     np.testing.assert_allclose(np.arctan2(clipped[:, 0], clipped[:, 1]), np.arctan2(*box[:, :2].T))
     np.testing.assert_array_equal(clipped[:, 2], np.clip(box[:, 2], 0, 1))
     np.testing.assert_array_equal(chart.clip(clipped), clipped)
-    cs = ConstraintSet(SYDNEY, 15.0, 17e3, 21e3)
+    cs = ConstraintSet(SYDNEY_REGION)
     assert np.all(cs.is_feasible(chart.decode(box)[:, None]))
     np.testing.assert_array_equal(chart.decode(box), chart.decode(clipped))
 
@@ -112,12 +119,12 @@ def test_chart_clip_and_bounds() -> None:
 def test_project_builtin_is_no_farther_than_any_feasible_sample(
     center: tuple[float, float, float],
 ) -> None:
-    chart = Chart(center, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    chart = Chart(_region(center))
     rng = np.random.default_rng(2)
     uniform = chart.decode(rng.uniform([-1, -1, 0], [1, 1, 1], (10000, 3)))
     labels, points = zip(*_test_points(center).items(), strict=True)
     points = np.array(points)
-    projected = project_builtin(points, center, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    projected = project_builtin(points, _region(center))
     assert np.all(_feasible(center, projected))
     distance = np.linalg.norm(projected - points, axis=-1)
     for label, x, p, d in zip(labels, points, projected, distance, strict=True):
@@ -131,7 +138,7 @@ def test_project_builtin_is_no_farther_than_any_feasible_sample(
 @pytest.mark.parametrize("center", [WALL_STREET, SYDNEY])
 def test_project_builtin_face_by_face(center: tuple[float, float, float]) -> None:
     pts = _test_points(center)
-    proj = {k: project_builtin(v, center, MASK_DEG, ALT_MIN_M, ALT_MAX_M) for k, v in pts.items()}
+    proj = {k: project_builtin(v, _region(center)) for k, v in pts.items()}
     center_ecef = g.lla_to_ecef(*center)
     clamped = {
         "above": ALT_MAX_M,
@@ -186,7 +193,7 @@ def test_corner_points_are_the_nearest_of_the_corner_curve() -> None:
         [_ray(WALL_STREET, a, e, r) for a, e, r in zip(az, el, [60e3] * n, strict=True)]
     )
     points = np.concatenate([points, g.point_at_azimuth_elevation(WALL_STREET, az, 2.0, 35e3)])
-    proj = project_builtin(points, WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    proj = project_builtin(points, WALL_STREET_REGION)
     el_p, alt_p = _el_alt(WALL_STREET, proj)
     on_corner = np.isclose(el_p, MASK_DEG, atol=1e-9) & (
         np.isclose(alt_p, ALT_MIN_M, atol=1e-6) | np.isclose(alt_p, ALT_MAX_M, atol=1e-6)
@@ -210,15 +217,17 @@ def test_corner_points_are_the_nearest_of_the_corner_curve() -> None:
 
 def test_project_builtin_is_idempotent_and_keeps_shapes() -> None:
     rng = np.random.default_rng(4)
-    chart = Chart(WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    chart = Chart(WALL_STREET_REGION)
     feasible = chart.decode(rng.uniform([-1, -1, 0], [1, 1, 1], (2, 50, 3)))
-    np.testing.assert_array_equal(project_builtin(feasible, WALL_STREET), feasible)
+    np.testing.assert_array_equal(project_builtin(feasible, WALL_STREET_REGION), feasible)
     points = np.array(list(_test_points(WALL_STREET).values()))
-    once = project_builtin(points, WALL_STREET)
-    np.testing.assert_array_equal(project_builtin(once, WALL_STREET), once)
-    assert project_builtin(points[0], WALL_STREET).shape == (3,)
+    once = project_builtin(points, WALL_STREET_REGION)
+    np.testing.assert_array_equal(project_builtin(once, WALL_STREET_REGION), once)
+    assert project_builtin(points[0], WALL_STREET_REGION).shape == (3,)
     with pytest.raises(InvalidInputError, match="last axis of length 3"):
-        project_builtin(np.zeros((4, 2)), WALL_STREET)
+        project_builtin(np.zeros((4, 2)), WALL_STREET_REGION)
+    with pytest.raises(InvalidInputError, match=r"project_builtin needs a .*Region"):
+        project_builtin(points, WALL_STREET)  # type: ignore[arg-type]
 
 
 # ---- project_configuration ------------------------------------------------------------------
@@ -233,16 +242,16 @@ def _square(start: np.ndarray, side_m: float) -> np.ndarray:
     """A feasible alternative: a square of side side_m around the start's centroid."""
     rot = g.enu_rotation(WALL_STREET[0], WALL_STREET[1])
     corners = 0.5 * side_m * np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) @ rot[:2]
-    return project_builtin(start.mean(axis=0) + corners, WALL_STREET)
+    return project_builtin(start.mean(axis=0) + corners, WALL_STREET_REGION)
 
 
 def test_project_configuration_with_only_builtins_is_the_closed_form() -> None:
     rng = np.random.default_rng(5)
     x = _cluster(5, rng)
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(WALL_STREET_REGION)
     cs.add(lambda P: P[0, 0] >= 0.0, "configuration", "not_geometry")
-    result = project_configuration(x, cs, WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
-    np.testing.assert_array_equal(result, project_builtin(x, WALL_STREET))
+    result = project_configuration(x, cs)
+    np.testing.assert_array_equal(result, project_builtin(x, WALL_STREET_REGION))
 
 
 @pytest.mark.parametrize("coincident", [False, True])
@@ -251,14 +260,14 @@ def test_project_configuration_separates_a_cluster(coincident: bool) -> None:
     x = _cluster(4, rng)
     if coincident:
         x[:] = x[0]
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(WALL_STREET_REGION)
     cs.add(min_separation_m(30e3), "pair", "min_sep")
-    result = project_configuration(x, cs, WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    result = project_configuration(x, cs)
     assert cs.is_feasible(result[None])[0]
     separation = np.linalg.norm(result[:, None] - result[None], axis=-1)[np.triu_indices(4, 1)]
     assert separation.min() == pytest.approx(30e3, abs=1e-3)  # active: moved no more than needed
     moves = np.sum((result - x) ** 2)
-    start = project_builtin(x, WALL_STREET)
+    start = project_builtin(x, WALL_STREET_REGION)
     alternative = _square(start, 30.1e3)
     assert cs.is_feasible(alternative[None])[0]
     assert np.sum((start - x) ** 2) <= moves <= np.sum((alternative - x) ** 2)
@@ -268,26 +277,31 @@ def test_project_configuration_separates_a_cluster(coincident: bool) -> None:
 def test_project_configuration_keeps_user_haps_constraints() -> None:
     rng = np.random.default_rng(7)
     x = _cluster(8, rng)
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(WALL_STREET_REGION)
     cs.add(min_separation_m(30e3), "pair", "min_sep")
     cs.add(max_slant_range_m(60e3, WALL_STREET), "haps", "range")
-    result = project_configuration(x, cs, WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    result = project_configuration(x, cs)
     amounts = cs.violations(result[None])
     assert all(amounts[name][0] == 0.0 for name in cs.names), amounts
     assert np.max(np.linalg.norm(result - g.lla_to_ecef(*WALL_STREET), axis=-1)) <= 60e3 + 1e-6
 
 
 def test_project_configuration_does_not_raise_when_infeasible() -> None:
-    cs = ConstraintSet(WALL_STREET)
+    cs = ConstraintSet(WALL_STREET_REGION)
     cs.add(max_slant_range_m(5e3, WALL_STREET), "haps", "too_near")  # below the band: impossible
     x = _cluster(2, np.random.default_rng(8))
-    result = project_configuration(x, cs, WALL_STREET, MASK_DEG, ALT_MIN_M, ALT_MAX_M)
+    result = project_configuration(x, cs)
     amounts = cs.violations(result[None])
     assert amounts["elevation_mask"][0] == 0.0 and amounts["altitude_band"][0] == 0.0
     assert amounts["too_near"][0] > 10e3
 
 
-def test_project_configuration_checks_the_region() -> None:
-    cs = ConstraintSet(WALL_STREET)
-    with pytest.raises(InvalidInputError, match="different from the constraint set's"):
-        project_configuration(_cluster(2, np.random.default_rng(9)), cs, SYDNEY)
+def test_project_configuration_uses_the_region_of_the_set() -> None:
+    x = _cluster(3, np.random.default_rng(9))  # about 25 km up: above the band of 18-22 km
+    high = Region(WALL_STREET, 30.0, 26e3, 30e3)
+    results = []
+    for region in (WALL_STREET_REGION, high):
+        results.append(project_configuration(x, ConstraintSet(region)))
+        np.testing.assert_array_equal(results[-1], project_builtin(x, region))
+    np.testing.assert_allclose(g.ecef_to_lla(results[0])[2], ALT_MAX_M, atol=1e-6)
+    np.testing.assert_allclose(g.ecef_to_lla(results[1])[2], 26e3, atol=1e-6)
