@@ -11,21 +11,27 @@ The stable public surface is re-exported here; modules hold one responsibility e
   (values only; :meth:`Result.save` / :meth:`Result.load`, :func:`read_results`)
 """
 
-from hapsmodel import constraints, geodesy, orbits, peb, ranging
-from hapsmodel._version import __version__
-from hapsmodel.day import DayComparison, DayStatistics, day_comparison, day_statistics
-from hapsmodel.exceptions import (
+from pathlib import Path
+
+from hapsmodel._layout import map_source_solvers
+
+map_source_solvers(Path(__file__).resolve().parent)
+
+from hapsmodel import constraints, geodesy, orbits, peb, ranging  # noqa: E402
+from hapsmodel._version import __version__  # noqa: E402
+from hapsmodel.day import DayComparison, DayStatistics, day_comparison, day_statistics  # noqa: E402
+from hapsmodel.exceptions import (  # noqa: E402
     DataFileError,
     ErrorModelError,
     GeometryError,
     HapsmodelError,
     InvalidInputError,
 )
-from hapsmodel.grid import CandidateGrid
-from hapsmodel.problem import Elite, Evaluation, PlacementProblem, Population
-from hapsmodel.result import Configuration, Result, ResultFile, read_results
-from hapsmodel.scenario import Scenario, Settings
-from hapsmodel.solvers import available_solvers, run, solve
+from hapsmodel.grid import CandidateGrid  # noqa: E402
+from hapsmodel.problem import Elite, Evaluation, PlacementProblem, Population  # noqa: E402
+from hapsmodel.result import Configuration, Result, ResultFile, read_results  # noqa: E402
+from hapsmodel.scenario import Scenario, Settings  # noqa: E402
+from hapsmodel.solvers import available_solvers, run, solve  # noqa: E402
 
 __all__ = [
     "CandidateGrid",

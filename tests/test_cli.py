@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import hapsmodel
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -33,9 +36,33 @@ def test_unknown_option_exits_2_without_traceback() -> None:
     assert "No such option" in out.stderr and "Traceback" not in out.stderr
 
 
-def test_solvers_package_maps_to_top_level_folder() -> None:
+def test_solvers_package_is_the_top_level_folder_or_the_installed_copy() -> None:
+    """``hapsmodel.solvers`` is the checkout's ``solvers/`` (editable install, or Python run
+    in the checkout) or the ``solvers`` inside an installed ``hapsmodel`` - never anything
+    else, wherever the repository lives and whatever its folder is called."""
     import hapsmodel.solvers as solvers
 
-    assert solvers.__file__ is not None
-    assert solvers.__file__.replace("\\", "/").endswith("/solvers/__init__.py")
-    assert "/hapsmodel/solvers/" not in solvers.__file__.replace("\\", "/")
+    found = Path(solvers.__file__).resolve()
+    package = Path(hapsmodel.__file__).resolve().parent
+    assert found in {REPO / "solvers" / "__init__.py", package / "solvers" / "__init__.py"}
+    assert found.is_file()
+
+
+def test_source_checkout_maps_solvers_without_an_editable_install() -> None:
+    """Run in the repository root with the editable finder removed - as after a plain
+    ``pip install .``, where the source folder shadows the installed package - the checkout's
+    ``solvers/`` is still ``hapsmodel.solvers`` and every solver registers."""
+    code = (
+        "import sys\n"
+        "sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in repr(f).lower()]\n"
+        "import hapsmodel, hapsmodel.solvers as s\n"
+        "print(s.__file__)\n"
+        "print(' '.join(i.name for i in hapsmodel.available_solvers()))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=False
+    )
+    assert out.returncode == 0, out.stderr
+    path, names = out.stdout.splitlines()
+    assert Path(path).resolve() == REPO / "solvers" / "__init__.py"
+    assert {"asdnsga2", "nsga3", "mopso"} <= set(names.split())
