@@ -37,7 +37,7 @@ _MASK_CHUNK = 500
 
 def _load_city(spec: BuildSpec) -> City:
     """The city of the spec, read by the registered loader of its city source."""
-    return spec.city_loader().load(spec.city_options())
+    return spec.city_loader().load(spec.city_source(), spec.city_options())
 
 
 def _receiver_bounds(spec: BuildSpec, city: City) -> tuple[float, ...] | None:

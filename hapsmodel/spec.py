@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from hapsmodel.cities import CityLoader, CityOptions, city_loaders
+from hapsmodel.cities import CITY_FILE_FIELD, CityLoader, CityOptions, city_loaders, loader_for_file
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Settings
@@ -99,18 +99,35 @@ class BuildSpec:
     settings: Settings = field(default_factory=Settings)
 
     def city_loader(self) -> CityLoader:
-        """The registered city loader whose source the spec names (exactly one must be given).
+        """The registered city loader of the one city source the spec names.
+
+        A ``buildings`` file is read by the loader that claims its suffix
+        (:func:`~hapsmodel.cities.loader_for_file`); ``osm`` and ``synthetic`` select their own
+        loaders.
 
         Raises
         ------
         InvalidInputError
-            If the spec names no city source, or more than one.
+            If the spec names no city source, or more than one, or a ``buildings`` file whose
+            suffix no loader claims.
         """
+        key = self._city_key()
+        if key == CITY_FILE_FIELD:
+            return loader_for_file(self.buildings)
+        return next(loader for loader in city_loaders() if loader.spec_field == key)
+
+    def city_source(self) -> str:
+        """The value of the one city key the spec sets: a file path or a preset name."""
+        return getattr(self, self._city_key())
+
+    def _city_key(self) -> str:
+        """The one city key (the spec field of some registered loader) that the spec sets."""
         loaders = city_loaders()
-        given = [loader for loader in loaders if getattr(self, loader.spec_field)]
+        keys = dict.fromkeys(loader.spec_field for loader in loaders)
+        given = [key for key in keys if getattr(self, key)]
         if len(given) != 1:
-            options = _either([loader.option for loader in loaders])
-            names = ", ".join(loader.name for loader in given) or "none"
+            options = _either(list(dict.fromkeys(loader.option for loader in loaders)))
+            names = ", ".join(given) or "none"
             raise InvalidInputError(f"give exactly one city source: {options} (got {names})")
         return given[0]
 

@@ -1,8 +1,11 @@
-"""City loading (GeoJSON, OSM, synthetic), the loader registry and the extruded mesh."""
+"""City loading (GeoJSON, OSM, synthetic), the loader registry (dispatch of ``buildings`` files
+by suffix, a new file format end to end) and the extruded mesh."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,22 +14,30 @@ import pyproj
 import pytest
 import shapely
 import trimesh
+from numpy.typing import NDArray
 from shapely.geometry import LineString, Polygon, box, shape
 
+from hapsmodel import build
 from hapsmodel.cities import (
+    CITY_FILE_FIELD,
     SYNTHETIC_PRESETS,
     City,
+    CityLoader,
+    CityOptions,
     city_loaders,
     load_geojson,
     load_osm,
     parse_osm_height,
+    registry,
     synthetic_city,
     synthetic_preset,
 )
 from hapsmodel.cities.registry import register_city_loader
+from hapsmodel.cli import main
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.geodesy import ecef_to_enu, lla_to_ecef
-from hapsmodel.spec import BuildSpec
+from hapsmodel.scenario import Scenario
+from hapsmodel.spec import BuildSpec, load_spec
 
 NYC = "nyc-lower-manhattan-buildings/manhattan-skyline-smoke.geojson"
 SHIBUYA = "tokyo-shibuya-plateau/shibuya_buildings.geojson"
@@ -547,38 +558,183 @@ def test_every_loader_is_registered_for_a_city_key_of_the_spec() -> None:
     assert [loader.spec_field for loader in loaders] == ["buildings", "osm", "synthetic"]
     assert {loader.spec_field for loader in loaders} <= set(BuildSpec().city_options())
     assert [loader.name for loader in loaders if loader.needs_center] == ["synthetic"]
+    assert [loader.suffixes for loader in loaders] == [
+        (".geojson", ".json"),
+        (".osm", ".pbf", ".osm.pbf"),
+        (),
+    ]
 
 
 def test_a_clashing_loader_is_refused() -> None:
-    geojson = city_loaders()[0]
+    geojson, osm, _ = city_loaders()
     with pytest.raises(ValueError, match="clashes with the registered loader 'geojson'"):
-        register_city_loader(replace(geojson, name="other"))  # same spec field
+        register_city_loader(replace(geojson, name="other"))  # same suffixes
     with pytest.raises(ValueError, match="clashes"):
-        register_city_loader(replace(geojson, spec_field="other"))  # same name
+        register_city_loader(replace(geojson, suffixes=(".other",)))  # same name
+    with pytest.raises(ValueError, match="'osm': both claim the spec field 'osm'"):
+        register_city_loader(replace(osm, name="other", suffixes=(".other",)))
     assert city_loaders()[0] is geojson and len(city_loaders()) == 3
 
 
 def test_the_spec_picks_the_loader_of_the_one_source_it_names() -> None:
     spec = BuildSpec(synthetic="calgary_like", center=(51.0447, -114.0719), seed=2)
     loader = spec.city_loader()
-    assert loader.name == "synthetic"
-    city = loader.load(spec.city_options())
+    assert loader.name == "synthetic" and spec.city_source() == "calgary_like"
+    city = loader.load(spec.city_source(), spec.city_options())
     direct = synthetic_city("calgary_like", 51.0447, -114.0719, seed=2)
     np.testing.assert_array_equal(city.height_m, direct.height_m)
     with pytest.raises(InvalidInputError, match=r"--osm FILE.osm.pbf or --synthetic PRESET \(got"):
         BuildSpec(osm="a.osm", synthetic="calgary_like").city_loader()
+    with pytest.raises(InvalidInputError, match=r"\(got none\)"):
+        BuildSpec().city_source()
 
 
 def test_loading_through_the_registry_equals_the_direct_call(shared_data: Path) -> None:
     path = shared_data / NYC
-    options = BuildSpec(
+    spec = BuildSpec(
         buildings=str(path),
         height_field="height_roof",
         height_unit="ft",
         base_field="ground_elevation",
         base_unit="ft",
-    ).city_options()
-    via_registry = city_loaders()[0].load(options)
+    )
+    via_registry = spec.city_loader().load(spec.city_source(), spec.city_options())
     direct = load_geojson(path, "height_roof", "ft", "ground_elevation", "ft")
     np.testing.assert_array_equal(via_registry.mesh().vertices_enu_m, direct.mesh().vertices_enu_m)
     assert via_registry.report() == direct.report()
+
+
+# ------------------------------------------------------- buildings files dispatched by their suffix
+
+
+def test_a_buildings_file_goes_to_the_loader_of_its_suffix_ignoring_case() -> None:
+    for path, name in [
+        ("a.geojson", "geojson"),
+        ("/data/A.GeoJSON", "geojson"),
+        ("a.json", "geojson"),
+        ("a.osm", "osm"),
+        ("a.OSM.PBF", "osm"),
+        ("a.pbf", "osm"),
+    ]:
+        assert BuildSpec(buildings=path).city_loader().name == name, path
+    assert BuildSpec(osm="a.osm.pbf").city_loader().name == "osm"  # the osm key, as before
+    assert BuildSpec(osm="a.osm.pbf").city_source() == "a.osm.pbf"
+
+
+def test_a_buildings_file_no_loader_reads_is_one_clear_error(tmp_path: Path) -> None:
+    spec_file = tmp_path / "gpkg.toml"
+    spec_file.write_text('[city]\nbuildings = "city.gpkg"\n[orbits]\nnominal_gps = true\n')
+    with pytest.raises(InvalidInputError) as info:
+        load_spec(spec_file)  # refused when the spec is read, before any build step
+    message = str(info.value)
+    assert str(tmp_path / "city.gpkg") in message
+    assert ".geojson, .json (geojson); .osm, .pbf, .osm.pbf (osm)" in message
+    assert "convert it to one of these formats" in message and "add a loader" in message
+    with pytest.raises(InvalidInputError, match="no city loader reads buildings file city"):
+        BuildSpec(buildings="city", nominal_gps=True).validate()  # no suffix at all
+
+
+# ----------------------------------------- a new file format: one module plus one registration
+
+
+def _load_toycity(path: str, options: CityOptions) -> City:
+    """A text format: ``LAT LON`` on the first line, then ``E0 N0 E1 N1 HEIGHT`` per building."""
+    first, *rows = Path(path).read_text().splitlines()
+    lat_deg, lon_deg = (float(word) for word in first.split())
+    boxes = np.array([[float(word) for word in row.split()] for row in rows])
+    scale = 0.3048 if options["height_unit"] == "ft" else 1.0  # an option it reads
+    return City(
+        (lat_deg, lon_deg, 0.0),
+        tuple(box(*corners) for corners in boxes[:, :4]),
+        np.zeros(len(boxes)),
+        boxes[:, 4] * scale,
+        source=Path(path).name,
+    )
+
+
+TOYCITY = CityLoader(
+    name="toycity",
+    description="boxes listed in a text file (a test format)",
+    spec_field=CITY_FILE_FIELD,
+    option="--buildings FILE.toycity",
+    load=_load_toycity,
+    suffixes=(".toycity",),
+)
+
+
+@contextmanager
+def _registered(*loaders: CityLoader) -> Iterator[None]:
+    """The registry with ``loaders`` added inside the block, restored as it was after it."""
+    saved = dict(registry._LOADERS)
+    try:
+        for loader in loaders:
+            register_city_loader(loader)
+        yield
+    finally:
+        registry._LOADERS.clear()
+        registry._LOADERS.update(saved)
+
+
+def _write_town(path: Path) -> NDArray[np.float64]:
+    """Nine 30 m x 30 m blocks on 15 m streets; returns their heights in feet."""
+    heights_ft = 150.0 + 10.0 * np.arange(9)
+    rows = [
+        f"{45.0 * i} {45.0 * j} {45.0 * i + 30.0} {45.0 * j + 30.0} {heights_ft[3 * i + j]}"
+        for i in range(3)
+        for j in range(3)
+    ]
+    path.write_text("\n".join(["40.7 -74.0", *rows]) + "\n")
+    return heights_ft
+
+
+def test_a_new_file_format_builds_from_a_spec_and_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    town = tmp_path / "Town.TOYCITY"
+    heights_m = _write_town(town) * 0.3048
+    spec_file = tmp_path / "town.toml"
+    spec_file.write_text(
+        'name = "town"\n[city]\nbuildings = "Town.TOYCITY"\nheight_unit = "ft"\n'
+        "[receivers]\ngrid_spacing_m = 6.0\n[orbits]\nnominal_gps = true\ncount = 24\n"
+        "[settings]\nskyline_threshold_deg = 20.0\n"
+    )
+    with _registered(TOYCITY):
+        spec = load_spec(spec_file)
+        assert spec.city_loader() is TOYCITY and spec.city_source() == str(town)
+        scenario = build.build_scenario(spec)
+        out = tmp_path / "town.h5"
+        args = ["build", "--buildings", str(town), "--height-unit", "ft", "--nominal-gps"]
+        args += ["--grid-spacing-m", "6", "--skyline-threshold-deg", "20", "-o", str(out)]
+        with pytest.raises(SystemExit) as exit_info:
+            main(args)
+        assert exit_info.value.code == 0, capsys.readouterr().err
+    assert city_loaders()[-1].name == "synthetic"  # the registry is restored
+    assert scenario.metadata["city_report"].startswith("Town.TOYCITY: 9 buildings kept")
+    np.testing.assert_allclose(scenario.city.building_top_m, heights_m)
+    assert scenario.roi.any()
+    from_cli = Scenario.load(out)
+    np.testing.assert_array_equal(from_cli.city.vertices_enu_m, scenario.city.vertices_enu_m)
+    np.testing.assert_array_equal(from_cli.skyline_el_deg, scenario.skyline_el_deg)
+
+
+def test_the_longest_claimed_suffix_wins() -> None:
+    cityjson = replace(TOYCITY, name="cityjson", suffixes=(".city.json",))
+    with _registered(cityjson):
+        assert BuildSpec(buildings="berlin.CITY.json").city_loader() is cityjson
+        assert BuildSpec(buildings="berlin.json").city_loader().name == "geojson"
+
+
+def test_a_loader_claiming_a_registered_suffix_is_refused() -> None:
+    before = city_loaders()
+    with _registered():
+        with pytest.raises(ValueError, match=r"'osm': both claim the suffix\(es\) \.pbf"):
+            register_city_loader(replace(TOYCITY, suffixes=(".toycity", ".pbf")))
+        register_city_loader(TOYCITY)
+        with pytest.raises(ValueError, match=r"'toycity': both claim the suffix\(es\) \.toycity"):
+            register_city_loader(replace(TOYCITY, name="other"))
+        with pytest.raises(ValueError, match="claims no suffixes"):
+            register_city_loader(replace(TOYCITY, name="other", suffixes=()))
+        for suffix in (".TOY", "toy", "."):
+            with pytest.raises(ValueError, match=r"must be a lower-case '\.ext'"):
+                register_city_loader(replace(TOYCITY, name="other", suffixes=(suffix,)))
+    assert city_loaders() == before

@@ -125,6 +125,11 @@ def _bad_inputs(tmp_path: Path) -> list[tuple[list[str], str, Path | None]]:
             None,
         ),
         (["--synthetic", "calgary_like", "--nominal-gps"], "--center", None),
+        (
+            ["--buildings", str(_geojson(tmp_path, "city.gpkg", "")), *base],
+            "no city loader reads buildings file",
+            None,
+        ),
     ]
 
 
@@ -162,6 +167,45 @@ def test_info_rejects_truncated_and_foreign_files(
     copy = tmp_path / "demo.h5"
     shutil.copy(DEMO_H5, copy)
     assert _run(capsys, "info", str(copy))[0] == 0
+
+
+BLOCK_OSM = """<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6" generator="test">
+  <node id="1" version="1" lat="60.17000" lon="24.94000"/>
+  <node id="2" version="1" lat="60.17000" lon="24.94054"/>
+  <node id="3" version="1" lat="60.17027" lon="24.94054"/>
+  <node id="4" version="1" lat="60.17027" lon="24.94000"/>
+  <node id="12" version="1" lat="60.16995" lon="24.93973"/>
+  <node id="13" version="1" lat="60.16995" lon="24.94027"/>
+  <node id="14" version="1" lat="60.16995" lon="24.94081"/>
+  <node id="15" version="1" lat="60.16995" lon="24.94108"/>
+  <way id="100" version="1">
+    <nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><nd ref="1"/>
+    <tag k="building" v="yes"/><tag k="height" v="60"/>
+  </way>
+  <way id="200" version="1">
+    <nd ref="12"/><nd ref="13"/><nd ref="14"/><nd ref="15"/>
+    <tag k="highway" v="residential"/>
+  </way>
+</osm>
+"""
+
+
+def test_buildings_takes_an_osm_extract_by_its_suffix(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    block = _geojson(tmp_path, "block.osm", BLOCK_OSM)
+    common = ["--receivers", "osm", "--nominal-gps", "--skyline-threshold-deg", "5"]
+    built = {}
+    for flag in ("--osm", "--buildings"):
+        out = tmp_path / f"block{flag}.h5"
+        code, _, err = _run(capsys, "build", flag, str(block), *common, "-o", str(out))
+        assert code == 0, err
+        built[flag] = json.loads(_run(capsys, "info", str(out), "--json")[1])
+    assert built["--buildings"]["city"] == built["--osm"]["city"]
+    assert built["--buildings"]["city"]["buildings"] == 1
+    assert "1 streets; height from height tag: 1" in built["--buildings"]["city"]["report"]
+    assert built["--buildings"]["receivers"] == built["--osm"]["receivers"] == 4
 
 
 def test_build_from_openstreetmap_with_street_receivers(

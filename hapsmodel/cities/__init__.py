@@ -11,13 +11,21 @@
 
 Each loader module registers itself as a city source of the build spec when it is imported
 (:mod:`hapsmodel.cities.registry`); importing this package imports all of them, so
-:func:`city_loaders` lists every source. A new source is a new module plus one import here.
+:func:`city_loaders` lists every source. A ``buildings`` file is read by the loader that claims
+its suffix (:func:`loader_for_file`), so a new file format is a new module that registers its
+suffixes plus one import here.
 """
 
 from hapsmodel.cities.core import City
 from hapsmodel.cities.geojson import load_geojson
 from hapsmodel.cities.osm import load_osm, parse_osm_height
-from hapsmodel.cities.registry import CityLoader, CityOptions, city_loaders
+from hapsmodel.cities.registry import (
+    CITY_FILE_FIELD,
+    CityLoader,
+    CityOptions,
+    city_loaders,
+    loader_for_file,
+)
 from hapsmodel.cities.synthetic import (
     SYNTHETIC_PRESETS,
     SyntheticPreset,
@@ -26,6 +34,7 @@ from hapsmodel.cities.synthetic import (
 )
 
 __all__ = [
+    "CITY_FILE_FIELD",
     "SYNTHETIC_PRESETS",
     "City",
     "CityLoader",
@@ -34,6 +43,7 @@ __all__ = [
     "city_loaders",
     "load_geojson",
     "load_osm",
+    "loader_for_file",
     "parse_osm_height",
     "synthetic_city",
     "synthetic_preset",

@@ -296,10 +296,10 @@ def _city_from_features(
     )
 
 
-def _load_spec_options(options: CityOptions) -> City:
+def _load_spec_options(path: str, options: CityOptions) -> City:
     """:func:`load_geojson` of the spec's ``buildings`` file with its height and base keys."""
     return load_geojson(
-        options["buildings"],
+        path,
         options["height_field"],
         height_unit=options["height_unit"],
         base_field=options["base_field"],
@@ -314,5 +314,6 @@ register_city_loader(
         spec_field="buildings",
         option="--buildings FILE.geojson",
         load=_load_spec_options,
+        suffixes=(".geojson", ".json"),
     )
 )

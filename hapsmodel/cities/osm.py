@@ -248,9 +248,9 @@ def _city_from_osm(scan: _OsmScan, path: Path, origin_lla: Sequence[float] | Non
     )
 
 
-def _load_spec_options(options: CityOptions) -> City:
-    """:func:`load_osm` of the spec's ``osm`` extract (default storey and building heights)."""
-    return load_osm(options["osm"])
+def _load_spec_options(path: str, _options: CityOptions) -> City:
+    """:func:`load_osm` of the spec's ``osm`` (or ``buildings``) extract, default heights."""
+    return load_osm(path)
 
 
 register_city_loader(
@@ -260,5 +260,6 @@ register_city_loader(
         spec_field="osm",
         option="--osm FILE.osm.pbf",
         load=_load_spec_options,
+        suffixes=(".osm", ".pbf", ".osm.pbf"),
     )
 )

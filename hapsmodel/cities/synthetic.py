@@ -247,11 +247,11 @@ def synthetic_city(
     )
 
 
-def _load_spec_options(options: CityOptions) -> City:
+def _load_spec_options(preset: str, options: CityOptions) -> City:
     """:func:`synthetic_city` of the spec's preset at its ``center``, ``seed`` and extent."""
     lat_deg, lon_deg = options["center"]
     return synthetic_city(
-        options["synthetic"],
+        preset,
         lat_deg,
         lon_deg,
         seed=options["seed"],
