@@ -36,7 +36,11 @@ def _parse_center(
 
 _BUILD_OPTIONS = [
     click.option("--name", help="Scenario name recorded in the file."),
-    click.option("--buildings", type=click.Path(dir_okay=False), help="GeoJSON footprints."),
+    click.option(
+        "--buildings",
+        type=click.Path(dir_okay=False),
+        help="City file (footprints with heights), read by the loader of its suffix.",
+    ),
     click.option("--height-field", help="Feature property holding the building height."),
     click.option("--height-unit", type=click.Choice(["m", "ft"]), help="Unit of the heights."),
     click.option("--base-field", help="Feature property holding the ground elevation."),
