@@ -55,8 +55,14 @@ class Population:
     def from_configurations(
         cls, configurations: Sequence[ArrayLike], width: int | None = None
     ) -> Population:
-        """Pad a list of (n_i, 3) ECEF arrays (n_i may be 0 for satellites only)."""
-        arrays = [np.asarray(c, float).reshape(-1, 3) for c in configurations]
+        """Pad a list of (n_i, 3) ECEF arrays (n_i may be 0 for satellites only).
+
+        Raises
+        ------
+        InvalidInputError
+            If an array does not hold rows of 3 coordinates.
+        """
+        arrays = [_configuration(c) for c in configurations]
         counts = np.array([len(a) for a in arrays], dtype=np.int64)
         h = max(int(counts.max(initial=0)), width or 0, 1)
         pos = np.full((len(arrays), h, 3), np.nan)
@@ -145,6 +151,11 @@ class PlacementProblem:
     constraints: ConstraintSet = field(init=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.scenario, Scenario):
+            raise InvalidInputError(
+                "PlacementProblem needs a hapsmodel.Scenario (e.g. hm.Scenario.load(\"x.h5\")), "
+                f"got {type(self.scenario).__name__}"
+            )
         s = self.scenario.settings
         self.n_haps = _count_bounds(self.n_haps, (max(1, int(s.n_min)), int(s.n_max)))
         if isinstance(self.errors, str) or self.errors is None:
@@ -277,10 +288,7 @@ class PlacementProblem:
         of configurations (a list is always read as a list of configurations).
         """
         if not isinstance(population, Population):
-            single = isinstance(population, np.ndarray) and population.ndim == 2
-            population = Population.from_configurations(
-                [population] if single else list(population)
-            )
+            population = _as_configurations(population)
         lo = 0 if allow_empty else self.n_haps[0]
         bad = (population.counts < lo) | (population.counts > self.n_haps[1])
         if bad.any():
@@ -457,3 +465,32 @@ def _threshold(value: Any) -> float:
     if not (np.isfinite(tau) and tau > 0):
         raise InvalidInputError(f"threshold_m must be a positive number of metres, got {value}")
     return tau
+
+
+def _configuration(configuration: ArrayLike) -> NDArray[np.float64]:
+    """One configuration as (n, 3) ECEF metres; an empty one as (0, 3)."""
+    array = np.asarray(configuration, float)
+    if array.size == 0:
+        return np.zeros((0, 3))
+    if array.ndim > 2 or array.shape[-1] != 3:
+        raise InvalidInputError(
+            f"a configuration must be an (n, 3) array of ECEF metres, got shape {array.shape}"
+        )
+    return array.reshape(-1, 3)
+
+
+def _as_configurations(population: Any) -> Population:
+    """A population from one (n, 3) array or a sequence of them, or a clear error."""
+    if isinstance(population, str | bytes) or not hasattr(population, "__len__"):
+        raise InvalidInputError(
+            "configurations must be an (n, 3) array of ECEF metres or a list of them, got "
+            f"{type(population).__name__}"
+        )
+    single = isinstance(population, np.ndarray) and population.ndim == 2
+    try:
+        return Population.from_configurations([population] if single else list(population))
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            "configurations must be (n, 3) arrays of ECEF metres (one row per HAPS); got "
+            f"something else ({type(population).__name__})"
+        ) from None

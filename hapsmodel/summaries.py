@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from hapsmodel.day import day_comparison
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import Result, ResultFile
 from hapsmodel.scenario import Scenario
@@ -131,6 +132,11 @@ def evaluation_report(
         Error-model preset (default the scenario's).
     """
     problem = PlacementProblem(scenario, errors=errors)
+    if not np.all(np.isfinite(np.asarray(haps, float))):
+        raise InvalidInputError(
+            "every HAPS needs finite AZ_DEG,EL_DEG,ALT_M numbers, e.g. 120,45,20000"
+        )
+    haps = [(float(a) % 360.0, float(e), float(h)) for a, e, h in haps]
     if haps:
         az_deg, el_deg, alt_m = (np.array(col) for col in zip(*haps, strict=True))
         config = problem.haps_at(az_deg, el_deg, alt_m)
@@ -152,7 +158,19 @@ def evaluation_report(
         "haps": [{"az_deg": a, "el_deg": e, "alt_m": h} for a, e, h in haps],
         "errors": problem.errors.name,
         "snapshots": [int(i) for i in problem.snapshot_indices],
+        "hint": _altitude_hint(haps, violations),
     }
+
+
+def _altitude_hint(haps: list[tuple[float, float, float]], violations: dict[str, float]) -> str:
+    """A hint when altitudes outside the band look like kilometres, not metres."""
+    low = [h for _, _, h in haps if 0.0 < h < 1000.0]
+    if not low or violations.get("altitude_band", 0.0) == 0.0:
+        return ""
+    return (
+        f"altitudes are in metres: {low[0]:g} m looks like kilometres (did you mean "
+        f"{low[0] * 1e3:g}?)"
+    )
 
 
 def format_evaluation(r: dict[str, Any]) -> str:
@@ -177,6 +195,8 @@ def format_evaluation(r: dict[str, Any]) -> str:
         f"reduction      mean {red['mean_m']:.1f} %, STD {red['std_m']:.1f} %, RMS "
         f"{red['rms_m']:.1f} %",
     ]
+    if r["hint"]:
+        lines.append(f"hint           {r['hint']}")
     broken = {k: v for k, v in r["violations"].items() if v > 0.0}
     lines.append(
         "constraints    all satisfied"
@@ -252,6 +272,19 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
     }
 
 
+_MAX_FULL_TABLE_ROWS = 16
+
+
+def _table_rows(s: dict[str, Any]) -> list[int]:
+    """Row indices (count - 1) of the Pareto table: every count up to n_max when that is
+    short, else only the counts some front holds."""
+    n_max = int(s["problem"]["n_max"])
+    if n_max <= _MAX_FULL_TABLE_ROWS:
+        return list(range(n_max))
+    best = s["pareto_best_peb_m"].values()
+    return [i for i in range(n_max) if any(column[i] is not None for column in best)]
+
+
 def format_result_summary(s: dict[str, Any]) -> str:
     """The text ``hapsmodel info`` and ``hapsmodel solve`` print for a :func:`result_summary`."""
     p, names, tau = s["problem"], s["solvers"], s["problem"]["threshold_m"]
@@ -280,7 +313,7 @@ def format_result_summary(s: dict[str, Any]) -> str:
         f"best average PEB (m) per HAPS count on each Pareto front (* = <= tau {tau:g} m)",
     ]
     lines.append("HAPS" + "".join(f"{name:>{width}}" for name in names))
-    for i in range(p["n_max"]):
+    for i in _table_rows(s):
         cells = []
         for name in names:
             peb_m = s["pareto_best_peb_m"][name][i]

@@ -139,6 +139,11 @@ class Solver:
         spent = budget is not None and self.n_evaluations >= budget
         return spent or self.generation >= self.total_steps
 
+    @classmethod
+    def memory_estimate_bytes(cls, options: SolverOptions, problem: SearchProblem) -> int:
+        """Peak working memory the solver will need beyond the problem's (0: negligible)."""
+        return 0
+
     # ------------------------------------------------------------------ shared services
 
     def evaluate(self, X: NDArray, counts: NDArray) -> tuple[NDArray, NDArray]:
@@ -177,7 +182,38 @@ class Solver:
         for k in self.STATE:
             value = np.array(state[k])
             setattr(self, k, value.astype(np.int64) if k in self.INT_STATE else value)
-        self.rng.bit_generator.state = copy.deepcopy(state["rng_state"])
+        try:
+            self.rng.bit_generator.state = copy.deepcopy(state["rng_state"])
+        except (TypeError, ValueError, KeyError) as err:
+            raise InvalidInputError(
+                f"the saved random-generator state of solver {self.name!r} is unusable ({err}); "
+                "the checkpoint is damaged, start a new run"
+            ) from None
         self.generation = int(state["generation"])
         self.n_evaluations = int(state.get("n_evaluations", 0))
         self.timings = dict(state.get("timings", self.timings))
+        self._check_population_arrays()
+
+    def _check_population_arrays(self) -> None:
+        """Restored ``<prefix>X``, ``<prefix>counts``, ``<prefix>F`` and ``<prefix>CV`` fit the
+        problem: (K, n_max, block_dim), (K,) in [n_min, n_max], (K, n_obj), (K,)."""
+        p = self.problem
+        for prefix in {k[: -len("counts")] for k in self.STATE if k.endswith("counts")}:
+            counts = getattr(self, prefix + "counts")
+            k = len(counts) if counts.ndim == 1 else -1
+            expected = {
+                "X": (k, p.n_max, p.block_dim),
+                "F": (k, p.n_obj),
+                "CV": (k,),
+            }
+            bad = [
+                f"{prefix}{name} {getattr(self, prefix + name).shape} (expected {shape})"
+                for name, shape in expected.items()
+                if prefix + name in self.STATE and getattr(self, prefix + name).shape != shape
+            ]
+            if k < 0 or bad or (k and not (p.n_min <= counts.min() <= counts.max() <= p.n_max)):
+                raise InvalidInputError(
+                    f"the saved state of solver {self.name!r} does not fit the problem: "
+                    f"{', '.join(bad) or f'{prefix}counts outside {p.n_min}..{p.n_max}'}; the "
+                    "checkpoint is damaged or of another problem, start a new run"
+                )

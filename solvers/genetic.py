@@ -22,7 +22,12 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.matching import decision_crowding
 from hapsmodel.solvers.operators import variation
-from hapsmodel.solvers.population import crossover_triggers, initial_population, mutation_triggers
+from hapsmodel.solvers.population import (
+    crossover_triggers,
+    initial_population,
+    mutation_triggers,
+    pairwise_memory_bytes,
+)
 from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import (
     crowding_distance,
@@ -201,6 +206,11 @@ class GeneticSolver(Solver):
     def total_steps(self) -> int:
         """The planned generations."""
         return int(self.options.generations)
+
+    @classmethod
+    def memory_estimate_bytes(cls, options: SolverOptions, problem: SearchProblem) -> int:
+        """Pairwise work on parents and children together (2 ``pop_size``)."""
+        return pairwise_memory_bytes(2 * options.pop_size, problem.n_obj)
 
     # ------------------------------------------------------------------ generation
 

@@ -94,7 +94,11 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.genetic import GeneticOptions
 from hapsmodel.solvers.operators import mutate_count, polynomial_mutation
-from hapsmodel.solvers.population import initial_population, mutation_triggers
+from hapsmodel.solvers.population import (
+    initial_population,
+    mutation_triggers,
+    pairwise_memory_bytes,
+)
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import crowding_distance
@@ -204,6 +208,12 @@ class MOPSO(Solver):
     def total_steps(self) -> int:
         """The planned generations."""
         return int(self.options.generations)
+
+    @classmethod
+    def memory_estimate_bytes(cls, options: SolverOptions, problem: SearchProblem) -> int:
+        """Pairwise work on the archive and the swarm together."""
+        n = options.pop_size + options.capacity  # type: ignore[attr-defined]
+        return pairwise_memory_bytes(n, problem.n_obj)
 
     # ------------------------------------------------------------------ generation
 

@@ -17,7 +17,12 @@ from numpy.typing import NDArray
 
 from hapsmodel.solvers.search import SearchProblem
 
-__all__ = ["crossover_triggers", "initial_population", "mutation_triggers"]
+__all__ = [
+    "crossover_triggers",
+    "initial_population",
+    "mutation_triggers",
+    "pairwise_memory_bytes",
+]
 
 
 def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> NDArray:
@@ -56,3 +61,11 @@ def initial_population(
         k = min(len(cw), pop_size)
         X[:k], counts[:k] = problem.repair(Xw[:k], cw[:k]), cw[:k]
     return X, counts
+
+
+
+def pairwise_memory_bytes(n: int, n_obj: int) -> int:
+    """Peak bytes of the pairwise work on ``n`` individuals: the constrained-domination
+    relation (an (n, n, n_obj) comparison and a few (n, n) boolean masks) and the (n, n)
+    float ANND matrix of a front as large as the whole set."""
+    return int(n) * int(n) * (int(n_obj) + 16)

@@ -35,6 +35,7 @@ environmental selection) and ``variation_s`` (mating, crossover, mutation, repai
 
 from __future__ import annotations
 
+import os
 import platform
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -55,6 +56,8 @@ __all__ = [
     "DEFAULT_SOLVERS",
     "FAIR_OPTIONS",
     "StepCallback",
+    "available_memory_bytes",
+    "check_memory",
     "check_resumable",
     "history_entry",
     "run",
@@ -146,6 +149,43 @@ def _check_fair(options: Mapping[str, SolverOptions]) -> None:
             raise InvalidInputError(
                 f"a fair comparison needs one {key} for every solver, got "
                 + ", ".join(f"{name}={value}" for name, value in values.items())
+            )
+
+
+def available_memory_bytes() -> int | None:
+    """Memory the system can give this process now (Linux ``MemAvailable``), None if unknown."""
+    try:
+        with open("/proc/meminfo") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def check_memory(options: Mapping[str, SolverOptions], search: SearchProblem) -> None:
+    """Refuse, before anything runs, a run whose solvers would need more memory than is free.
+
+    Raises
+    ------
+    InvalidInputError
+        With the estimate, the memory available and the fix.
+    """
+    available = available_memory_bytes()
+    if available is None:
+        return
+    for name, opts in options.items():
+        need = solver_info(name).cls.memory_estimate_bytes(opts, search)
+        if need > available:
+            size = f" (pop_size {opts.pop_size})" if hasattr(opts, "pop_size") else ""
+            raise InvalidInputError(
+                f"solver {name!r}{size} would need about {need / 2**30:.1f} GiB of memory for "
+                f"its pairwise sorting and crowding, but {available / 2**30:.1f} GiB are "
+                "available; use a smaller population"
             )
 
 
@@ -359,6 +399,7 @@ def run(
     """
     search = as_search_problem(problem)
     opts = solver_options(names, options)
+    check_memory(opts, search)
     every = whole_number("checkpoint_every", checkpoint_every, 0)
     if warm_start is not None:
         refusing = [n for n in opts if not solver_info(n).accepts_warm_start]

@@ -23,6 +23,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from hapsmodel.cli.common import check_output, stderr_console
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.files.hdf5 import file_sha256
+from hapsmodel.files.lock import exclusive_locks
 from hapsmodel.files.result_file import read_states
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.ranging import preset
@@ -294,7 +295,9 @@ def solve(
             )
             click.echo(format_result_summary(result_summary(read_results(resume))))
             return
-    results = _execute(plan)
+    inputs = [] if resume is None else [Path(resume)]
+    with exclusive_locks([plan.output, *inputs]):
+        results = _execute(plan)
     if any(r.status == "interrupted" for r in results.values()):
         step = min(r.generation for r in results.values())
         click.echo(

@@ -13,6 +13,7 @@ ever see a complete one.
 from __future__ import annotations
 
 import functools
+import glob
 import hashlib
 import os
 import secrets
@@ -39,6 +40,7 @@ __all__ = [
     "group",
     "open_file",
     "read_kind",
+    "remove_stale_temp_files",
     "text",
 ]
 
@@ -105,6 +107,7 @@ def atomic_write(path: str | Path, writer: Callable[[h5py.File], None]) -> None:
     """
     path = Path(path)
     _check_write_target(path)
+    remove_stale_temp_files(path)
     try:
         tmp = _create_temp_file(path)
     except OSError as err:
@@ -135,10 +138,39 @@ def _check_write_target(path: Path) -> None:
 
 
 def _create_temp_file(path: Path) -> Path:
-    """An empty, new file beside ``path`` (created with the umask's permissions)."""
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    """An empty, new file beside ``path`` (created with the umask's permissions), named
+    ``.NAME.PID-RANDOM.tmp`` so that a later writer can tell a dead writer's leftovers."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(6)}.tmp")
     os.close(os.open(tmp, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
     return tmp
+
+
+def remove_stale_temp_files(path: str | Path) -> list[Path]:
+    """Remove the temporary files a killed writer of ``path`` left behind.
+
+    Only files named as :func:`atomic_write` names them for ``path`` whose writing process no
+    longer runs are removed; a live writer's file is left alone. Returns the removed files.
+    """
+    path = Path(path)
+    removed = []
+    for tmp in path.parent.glob(f".{glob.escape(path.name)}.*-*.tmp"):
+        pid = tmp.name[len(path.name) + 2 :].split("-", 1)[0]
+        if pid.isdigit() and not _process_alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _fsync(path: Path, flags: int) -> None:

@@ -178,6 +178,19 @@ def check_content(content: Content) -> None:
     _check_finite("/city origin_lla", content.city_origin_lla, allow_inf=False)
     _check_lla("/city origin_lla", content.city_origin_lla[None, :])
     _check_settings(content.settings)
+    _check_roi(content)
+
+
+def _check_roi(content: Content) -> None:
+    """The ROI must hold a receiver: the objective averages over it."""
+    if not content.arrays["/receivers/roi"].any():
+        threshold = content.settings.skyline_threshold_deg
+        raise FormatError(
+            "/receivers/roi selects no receiver: none has a mean skyline elevation above "
+            f"skyline_threshold_deg = {threshold:g} deg (the ROI rule), so there is no PEB to "
+            "optimize; lower skyline_threshold_deg or place the receivers in a denser part of "
+            "the city"
+        )
 
 
 def _check_shapes(arrays: Mapping[str, NDArray[Any]]) -> dict[str, tuple[int, str]]:
