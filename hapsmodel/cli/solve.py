@@ -217,7 +217,8 @@ def _execute(plan: _Plan) -> dict[str, Any]:
                 resume=plan.resume,
             )
     finally:
-        bar.stop()
+        if bar.live.is_started:
+            bar.stop()
 
 
 def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
