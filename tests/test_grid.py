@@ -210,11 +210,36 @@ def test_position_keeps_the_shape_of_the_indices(default_grid: CandidateGrid) ->
     assert default_grid.position(np.array([], dtype=int)).shape == (0, 3)
 
 
-def test_position_matches_geodesy_point_at_azimuth_elevation(default_grid: CandidateGrid) -> None:
+def test_position_lies_on_its_ray_at_its_altitude_by_pyproj(default_grid: CandidateGrid) -> None:
+    """Independent of hapsmodel.geodesy: the ENU rotation written out here and pyproj's
+    ellipsoidal height."""
+    pyproj = pytest.importorskip("pyproj")
     indices = np.random.default_rng(7).integers(0, N_DEFAULT, 20_000)
     az_deg, el_deg, alt_m = default_grid.index_to_az_el_alt(indices)
-    reference_m = geodesy.point_at_azimuth_elevation(WALL_STREET_LLA, az_deg, el_deg, alt_m)
-    assert np.max(np.abs(default_grid.position(indices) - reference_m)) < 1e-6
+    ecef_m = default_grid.position(indices)
+    to_lla = pyproj.Transformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)
+    lon0, lat0, h0 = WALL_STREET_LLA[1], WALL_STREET_LLA[0], WALL_STREET_LLA[2]
+    center = np.array(
+        pyproj.Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True).transform(
+            lon0, lat0, h0
+        )
+    )
+    phi, lam = np.radians(lat0), np.radians(lon0)
+    east = np.array([-np.sin(lam), np.cos(lam), 0.0])
+    north = np.array([-np.sin(phi) * np.cos(lam), -np.sin(phi) * np.sin(lam), np.cos(phi)])
+    up = np.array([np.cos(phi) * np.cos(lam), np.cos(phi) * np.sin(lam), np.sin(phi)])
+    az, el = np.radians(az_deg), np.radians(el_deg)
+    ray = (
+        np.outer(np.sin(az) * np.cos(el), east)
+        + np.outer(np.cos(az) * np.cos(el), north)
+        + np.outer(np.sin(el), up)
+    )
+    offset = ecef_m - center
+    along = np.einsum("ij,ij->i", offset, ray)
+    assert np.max(np.linalg.norm(offset - along[:, None] * ray, axis=1)) < 1e-6
+    assert np.all(along > 0)
+    _, _, h_m = to_lla.transform(ecef_m[:, 0], ecef_m[:, 1], ecef_m[:, 2])
+    assert np.max(np.abs(h_m - alt_m)) < 1e-5  # pyproj's own inverse is good to a few um
 
 
 def test_random_sample_of_200k_default_candidates_is_feasible(

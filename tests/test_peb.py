@@ -92,9 +92,9 @@ def test_fast_kernel_equals_reference_including_singular(seed: int) -> None:
     sat_ok = peb.SatelliteFim(sat.terms[:, :, keep])
     mean_ok = peb.population_peb(sat_ok, hu[:, :, keep], hw[:, :, keep])
     np.testing.assert_allclose(mean_ok, ref[:, :, keep].mean(axis=(1, 2)), rtol=1e-9)
-    np.testing.assert_allclose(
-        peb.population_peb(sat_ok, hu[:, :, keep], hw[:, :, keep]), mean_ok, rtol=0, atol=0
-    )
+    # determinism check (not an independent one): a second call gives the same bits
+    again = peb.population_peb(sat_ok, hu[:, :, keep], hw[:, :, keep])
+    np.testing.assert_array_equal(again, mean_ok)
 
 
 @pytest.mark.parametrize("seed", [3, 4])

@@ -169,3 +169,28 @@ def test_evaluate_reports_violations_and_bad_haps(capsys: pytest.CaptureFixture[
         assert code == 2 and "AZ_DEG,EL_DEG,ALT_M" in err and len(err.strip().splitlines()) == 1
     code, _, err = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "10,-5,20000")
     assert code == 2 and "elevation" in err
+
+
+def test_configuration_constraints_apply_to_the_whole_configuration(demo: hm.Scenario) -> None:
+    """A constraint on all HAPS at once (every HAPS within 60 km of the first), checked against
+    the same rule computed directly with numpy, for configurations of 2 to 4 HAPS (for one
+    HAPS the rule is a constant, which the compiler refuses)."""
+    prob = hm.PlacementProblem(demo, n_haps=(2, 4))
+    limit_m = 60e3
+
+    def spread_m(P: ca.SX) -> ca.SX:
+        return ca.mmax(ca.sqrt(ca.sum1((P - ca.repmat(P[:, 0], 1, P.shape[1])) ** 2)))
+
+    prob.subject_to_configuration(lambda P: spread_m(P) <= limit_m, name="spread", units="m")
+    rng = np.random.default_rng(5)
+    configurations = [
+        prob.haps_at(rng.uniform(0, 360, n), rng.uniform(15, 89, n), rng.uniform(18e3, 22e3, n))
+        for n in (2, 2, 3, 4, 4, 3)
+    ]
+    ev = prob.evaluate(configurations)
+    for c, amount in zip(configurations, ev.violations["spread"], strict=True):
+        expected = max(0.0, np.linalg.norm(c - c[0], axis=1).max() - limit_m)
+        assert amount == pytest.approx(expected, abs=1e-6)
+        assert prob.violations(c)["spread"] == pytest.approx(expected, abs=1e-6)
+    assert (ev.violations["spread"] == 0).any() and (ev.violations["spread"] > 0).any()
+    assert np.array_equal(ev.feasible, ev.total_violation == 0)

@@ -166,7 +166,7 @@ def _mixtures(draw: st.DrawFn) -> GaussianMixtureError:
     return GaussianMixtureError(means, [10.0**v for v in log_stds], [w / total for w in raw])
 
 
-@settings(max_examples=40, deadline=None, database=None)
+@settings(max_examples=40, deadline=None, database=None, derandomize=True)
 @given(_mixtures())
 @example(GaussianMixtureError([0.0, 0.0], [0.01, 100.0], [0.5, 0.5]))
 @example(GaussianMixtureError([0.0, 3.0], [0.1, 1000.0], [0.01, 0.99]))
