@@ -194,3 +194,17 @@ def test_configuration_constraints_apply_to_the_whole_configuration(demo: hm.Sce
         assert prob.violations(c)["spread"] == pytest.approx(expected, abs=1e-6)
     assert (ev.violations["spread"] == 0).any() and (ev.violations["spread"] > 0).any()
     assert np.array_equal(ev.feasible, ev.total_violation == 0)
+
+
+def test_evaluate_normalizes_azimuth_and_hints_at_kilometres(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, out, _ = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "400,60,20000", "--json")
+    report = json.loads(out)
+    assert code == 0 and report["haps"][0]["az_deg"] == pytest.approx(40.0, abs=1e-12)
+    same = json.loads(_run(capsys, "evaluate", str(DEMO_H5), "--haps", "40,60,20000", "--json")[1])
+    assert report["avg_peb_m"] == pytest.approx(same["avg_peb_m"], rel=1e-12)
+    assert report["hint"] == ""
+    code, out, _ = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "40,60,20")
+    assert code == 0 and "altitude_band by" in out
+    assert "hint           altitudes are in metres: 20 m looks like kilometres" in out

@@ -40,10 +40,15 @@ sys.path.insert(0, {str(TESTS)!r})
 import _toy_solver
 _toy_solver.install()
 _delay_s = float(os.environ.get("HAPSMODEL_TEST_EVAL_SLEEP_S") or 0)
-if _delay_s:
+_block_after = int(os.environ.get("HAPSMODEL_TEST_BLOCK_AFTER_EVALS") or 0)
+if _delay_s or _block_after:
     from hapsmodel.solvers.search import HapsSearchProblem
     _evaluate = HapsSearchProblem.evaluate
+    _calls = [0]
     def _slow_evaluate(self, X, counts):
+        _calls[0] += 1
+        if _block_after and _calls[0] > _block_after:
+            time.sleep(3600)  # the run is held here until the test kills it
         time.sleep(_delay_s)
         return _evaluate(self, X, counts)
     HapsSearchProblem.evaluate = _slow_evaluate
@@ -138,6 +143,20 @@ def test_a_non_generational_solver_runs_through_solve_and_info(
     code, summary, _ = _run(capsys, "info", out)
     assert code == 0 and f"{TOY_SCAN_NAME}      8          192" in summary
     assert "population -" in summary
+
+
+def test_a_wide_count_range_prints_only_the_counts_on_a_front(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "wide.h5"
+    args = ["solve", DEMO_H5, "--solver", TOY_NAME, *TINY, "--n-max", "40", "-o", out]
+    code, stdout, stderr = _run(capsys, *args)
+    assert code == 0, stderr
+    result = read_results(out).results[TOY_NAME]
+    lines = stdout.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("HAPS"))
+    rows = [int(line.split()[0]) for line in lines[header + 1 :] if line[:4].strip().isdigit()]
+    assert rows == sorted(set(result.counts[result.feasible].tolist()))
 
 
 def test_default_output_is_named_after_the_scenario(
@@ -276,13 +295,14 @@ def test_info_of_a_damaged_result_file(
 # --------------------------------------------------------------------------- kill and resume
 
 
-def _env(tmp_path: Path, delay_s: float) -> dict[str, str]:
+def _env(tmp_path: Path, delay_s: float, block_after: int = 0) -> dict[str, str]:
     site = tmp_path / "site"
     site.mkdir(exist_ok=True)
     (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     env["HAPSMODEL_TEST_EVAL_SLEEP_S"] = str(delay_s)
+    env["HAPSMODEL_TEST_BLOCK_AFTER_EVALS"] = str(block_after)
     return env
 
 
@@ -302,19 +322,24 @@ def _wait_for_checkpoint(
     raise AssertionError("no checkpoint appeared")
 
 
-def _kill_then_resume(
-    tmp_path: Path, solvers: list[str], delay_s: float
-) -> tuple[Path, ResultFile]:
+def _kill_then_resume(tmp_path: Path, solvers: list[str]) -> tuple[Path, ResultFile]:
+    """Run 6 generations, checkpointing every 2; the evaluations of generation 5 never return
+    (the sitecustomize holds them), so the kill lands after the checkpoint of generation 4
+    whatever the machine's speed."""
     path = tmp_path / "tmp.h5"
     args = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5)]
     for name in solvers:
         args += ["--solver", name]
     args += ["--generations", "6", "--pop-size", "8", "--checkpoint-every", "2", "-o", str(path)]
     process = subprocess.Popen(
-        args, env=_env(tmp_path, delay_s), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        args,
+        env=_env(tmp_path, 0.0, block_after=len(solvers) * (1 + 4)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
-        seen = _wait_for_checkpoint(process, path, 2)
+        seen = _wait_for_checkpoint(process, path, 4)
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=30)
     finally:
@@ -322,8 +347,7 @@ def _kill_then_resume(
             process.kill()
     assert process.returncode == -signal.SIGKILL
     after_kill = read_results(path)  # intact despite the kill
-    assert after_kill.status == "running" and 2 <= after_kill.generation < 6
-    assert after_kill.generation % 2 == 0 and seen.generation >= 2
+    assert after_kill.status == "running" and after_kill.generation == seen.generation == 4
     resumed = subprocess.run(
         [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), "--resume", str(path)],
         env=_env(tmp_path, 0.0),
@@ -341,7 +365,7 @@ def test_killed_run_resumes_bit_identically(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     solvers = [TOY_NAME, TOY_WIDE_NAME]
-    path, after_kill = _kill_then_resume(tmp_path, solvers, delay_s=0.15)
+    path, after_kill = _kill_then_resume(tmp_path, solvers)
     straight = tmp_path / "straight.h5"
     args = [a for name in solvers for a in ("--solver", name)]
     code, _, stderr = _run(
@@ -383,7 +407,7 @@ def test_real_solvers_by_default_and_killed_run_resumes_bit_identically(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     real = ["asdnsga2", "nsga3", "mopso"]
-    path, _ = _kill_then_resume(tmp_path, real, delay_s=0.1)
+    path, _ = _kill_then_resume(tmp_path, real)
     straight = tmp_path / "straight.h5"
     code, stdout, stderr = _run(
         capsys, "solve", DEMO_H5, "--generations", "6", "--pop-size", "8", "-o", straight
