@@ -2,16 +2,17 @@
 
 Builds the Wall Street scenario from ``scenarios/wallstreet.toml`` (real NYC footprints and
 TLEs in ``../shared/data``) and runs modified ASDNSGA-II, NSGA-III and MOPSO in fair-comparison
-mode (:func:`hapsmodel.solvers.run_matrix.run_solvers`; population 100, 200 generations, one
-seed). Prints the total wall time and, per solver, the mean time of one generation split into
+mode (:func:`hapsmodel.solvers.run.run`; population 100, 200 generations, one seed). Prints
+the total wall time and, per solver, the mean time of one generation split into
 
 * **evaluation** - measured here, with ``time.perf_counter`` around every
-  ``problem.evaluate`` call, by a :class:`TimedSearchProblem` wrapper;
+  ``problem.evaluate`` call, by a :class:`TimedSearchProblem` wrapper (and checked against
+  the ``evaluation_s`` that :meth:`~hapsmodel.solvers.base.Solver.evaluate` keeps);
 * **selection** (non-dominated sorting, crowding/SCD, ANND, niching, archive updates) and
-  **variation** (mating, crossover, mutation, repair) - read from the solver's optional
-  ``timings`` attribute, a dict of cumulative seconds ``{"evaluation_s", "selection_s",
-  "variation_s"}`` that solver authors fill in :meth:`step` ("n/a" when a solver has none);
-* **other** - the rest: the driver's history entry (front, elite, GDOP) and bookkeeping.
+  **variation** (mating, crossover, mutation, repair) - read from the solver's ``timings``,
+  a dict of cumulative seconds (``evaluation_s`` kept by the base class, ``selection_s`` and
+  ``variation_s`` filled by the solver in :meth:`step`; "n/a" when a solver has no such part);
+* **other** - the rest: the run loop's history entry (front, elite, GDOP) and bookkeeping.
 
 Generation 1 is left out of the means: evaluations of the shared first population (every
 solver's ``initialize``) happen before it and cannot be told apart from its own. Run from the
@@ -22,7 +23,6 @@ repository root: ``python -m benchmarks.bench_solve`` (``--generations``/``--pop
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import time
 from dataclasses import dataclass
@@ -36,8 +36,11 @@ from numpy.typing import NDArray
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem
 from hapsmodel.build import build_scenario
-from hapsmodel.solvers.base import HapsSearchProblem, Solver, available_solvers
-from hapsmodel.solvers.run_matrix import DEFAULT_SOLVERS, run_solvers
+from hapsmodel.result import Result
+from hapsmodel.solvers.base import Solver
+from hapsmodel.solvers.registry import available_solvers
+from hapsmodel.solvers.run import DEFAULT_SOLVERS, run
+from hapsmodel.solvers.search import HapsSearchProblem
 from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
@@ -59,7 +62,11 @@ class TimedSearchProblem(HapsSearchProblem):
 
 
 class _Meter:
-    """Per-solver evaluation time (wrapper deltas between progress calls) and timings."""
+    """Per-solver evaluation time (wrapper deltas between ``on_step`` calls) and timings.
+
+    The run loop steps the solvers round-robin and calls ``on_step`` right after each step,
+    so the wrapper's time since the previous call is the evaluation time of that step.
+    """
 
     def __init__(self, timed: TimedSearchProblem) -> None:
         self.timed = timed
@@ -68,26 +75,26 @@ class _Meter:
         self.after_first: dict[str, dict[str, float]] = {}
         self.solvers: dict[str, Solver] = {}
 
-    def __call__(self, solver: Solver, entry: dict[str, Any], _total: int) -> None:
+    def __call__(self, solver: Solver, entry: dict[str, Any]) -> None:
         delta = self.timed.evaluation_s - self.last_s
         self.last_s = self.timed.evaluation_s
         name = solver.name
         self.solvers[name] = solver
         if entry["generation"] == 1:  # carries the initialization: the means start after it
             self.evaluation_s[name] = 0.0
-            self.after_first[name] = dict(getattr(solver, "timings", None) or {})
+            self.after_first[name] = dict(solver.timings)
         else:
             self.evaluation_s[name] += delta
 
 
-def _row(name: str, result: Any, meter: _Meter) -> str:
+def _row(name: str, result: Result, meter: _Meter) -> str:
     runtime_s = [e["runtime_s"] for e in result.history]
     steps = len(runtime_s) - 1
     if steps < 1:
         return f"{name:<10} (needs >= 2 generations)"
     total_ms = 1e3 * (runtime_s[-1] - runtime_s[0]) / steps
     eval_ms = 1e3 * meter.evaluation_s[name] / steps
-    timings = getattr(meter.solvers[name], "timings", None) or {}
+    timings = meter.solvers[name].timings
     first = meter.after_first[name]
     parts = [
         1e3 * (timings[k] - first.get(k, 0.0)) / steps if k in timings else None for k in _PARTS
@@ -108,12 +115,8 @@ def main() -> None:
     parser.add_argument("--solver", action="append", help="solver (repeat; default the three)")
     args = parser.parse_args()
     names = args.solver or list(DEFAULT_SOLVERS)
-    for name in names:  # the solver modules register themselves when imported
-        try:
-            importlib.import_module(f"hapsmodel.solvers.{name}")
-        except ImportError:
-            pass
-    missing = [name for name in names if name not in available_solvers()]
+    installed = {info.name for info in available_solvers()}
+    missing = [name for name in names if name not in installed]
     if missing:
         sys.exit(f"skipped: solver(s) {', '.join(missing)} are not available yet")
 
@@ -126,7 +129,7 @@ def main() -> None:
     meter = _Meter(timed)
     options = {"generations": args.generations, "pop_size": args.pop_size, "seed": args.seed}
     t0 = time.perf_counter()
-    results = run_solvers(timed, names, options, progress=meter)
+    results = run(timed, names, options, on_step=meter)
     total_s = time.perf_counter() - t0
 
     n_rx = int(scn.roi.sum())
@@ -156,12 +159,17 @@ def main() -> None:
             "none"
             if r.elite is None
             else (
-                f"{int(r.counts[r.elite])} HAPS, {r.F[r.elite, 0]:.3f} m"
-                + ("" if r.elite_meets_threshold else " (flagged: above tau)")
+                f"{r.elite.n_haps} HAPS, {r.elite.avg_peb_m:.3f} m"
+                + ("" if r.elite.meets_threshold else " (flagged: above tau)")
+                + ("" if r.elite.feasible else " (infeasible)")
             )
         )
-        print(f"{name:<10} Pareto set {r.counts.size:>3}, elite {elite}")
+        print(f"{name:<10} Pareto set {r.counts.size:>3}, elite {elite}, status {r.status}")
     assert all(np.isfinite(r.F[:, 0]).any() for r in results.values())
+    # every evaluation goes through Solver.evaluate, whose clock wraps the wrapper's
+    solver_eval_s = sum(s.timings["evaluation_s"] for s in meter.solvers.values())
+    print(f"evaluation by the solvers' own clocks: {solver_eval_s:.2f} s")
+    assert solver_eval_s >= timed.evaluation_s * (1 - 1e-9), (solver_eval_s, timed.evaluation_s)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Run from the repository root: ``python docs/make_figures.py``. Writes ``docs/img
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -76,15 +77,20 @@ def skyplot_and_peb(path: Path) -> None:
     plt.close(fig)
 
 
-def demo_solution(path: Path) -> None:
-    """The demo city, the elite HAPS of each solver, and best PEB per HAPS count."""
-    from hapsmodel import PlacementProblem, Scenario, solve
-    from hapsmodel.solvers.base import HapsSearchProblem
+def demo_solution(path: Path, **options: Any) -> None:
+    """The demo city, the elite HAPS of each solver, and best PEB per HAPS count.
+
+    The solvers ``hapsmodel solve`` runs by default, side by side with seed 0 and the
+    Table II options unless ``options`` (e.g. ``generations=2`` for a quick check) say
+    otherwise.
+    """
+    from hapsmodel import PlacementProblem, Scenario, run
+    from hapsmodel.solvers.run import DEFAULT_SOLVERS
 
     demo = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
     scn = Scenario.load(demo)
     prob = PlacementProblem(scn)
-    results = {name: solve(prob, name, seed=0) for name in ("asdnsga2", "nsga3", "mopso")}
+    results = run(prob, DEFAULT_SOLVERS, {"seed": 0, **options})
 
     fig = plt.figure(figsize=(13, 4.4))
     ax = fig.add_subplot(1, 3, 1)
@@ -115,16 +121,14 @@ def demo_solution(path: Path) -> None:
     ax2.set_theta_direction(-1)
     markers = {"asdnsga2": "^", "nsga3": "s", "mopso": "o"}
     for name, res in results.items():
-        cfg = HapsSearchProblem(prob).positions(
-            res.X[res.elite : res.elite + 1], res.counts[res.elite : res.elite + 1]
-        )[0]
-        d = prob.describe(cfg[: res.counts[res.elite]])
+        elite = res.configuration(res.elite.index)
+        flag = "" if res.elite.meets_threshold else " (above tau)"
         ax2.scatter(
-            np.radians(d["az_deg"]),
-            90 - d["el_deg"],
-            marker=markers[name],
+            np.radians(elite.az_deg),
+            90 - elite.el_deg,
+            marker=markers.get(name, "x"),
             s=60,
-            label=f"{name}: {res.counts[res.elite]} HAPS, {res.F[res.elite, 0]:.1f} m",
+            label=f"{name}: {elite.count} HAPS, {elite.avg_peb_m:.1f} m{flag}",
             alpha=0.8,
         )
     ax2.set_rlim(0, 80)
@@ -135,7 +139,7 @@ def demo_solution(path: Path) -> None:
     ax3 = fig.add_subplot(1, 3, 3)
     for name, res in results.items():
         order = np.argsort(res.counts)
-        ax3.plot(res.counts[order], res.F[order, 0], marker=markers[name], label=name)
+        ax3.plot(res.counts[order], res.avg_peb_m[order], marker=markers.get(name, "x"), label=name)
     ax3.axhline(prob.threshold_m, color="k", ls="--", lw=1, label="tau = 18 m")
     ax3.axhline(
         prob.avg_peb([np.zeros((0, 3))])[0], color="tab:red", ls=":", lw=1, label="satellites only"

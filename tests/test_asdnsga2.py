@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _problems import small_zdt1
+from _problems import small_zdt1, start
 
 import hapsmodel as hm
 import hapsmodel.solvers.asdnsga2 as asd
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import HapsSearchProblem, make_options, solve
-from hapsmodel.solvers.driver import start
+from hapsmodel.solvers.genetic import GeneticOptions, binary_tournament, select_unique_first
+from hapsmodel.solvers.registry import make_options, solver_info
+from hapsmodel.solvers.run import solve
+from hapsmodel.solvers.search import HapsSearchProblem
 from hapsmodel.solvers.sorting import fast_non_dominated_sort
 
 
@@ -32,8 +34,11 @@ def test_thresholds_outside_unit_interval_are_refused(field: str, value: float) 
 
 def test_defaults_and_registry() -> None:
     o = make_options("asdnsga2")
-    assert isinstance(o, asd.ASDNSGA2Options)
+    assert isinstance(o, asd.ASDNSGA2Options) and isinstance(o, GeneticOptions)
     assert (o.d_dec_th, o.d_obj_th, o.blx_alpha, o.pop_size, o.p_c) == (0.5, 0.5, 0.5, 100, 0.9)
+    info = solver_info("asdnsga2")
+    assert info.cls is asd.ASDNSGA2 and info.population_based and info.accepts_warm_start
+    assert {"d_dec_th", "d_obj_th", "blx_alpha", "generations", "seed"} <= set(info.option_names)
 
 
 # --------------------------------------------------------------------------- tournament
@@ -41,19 +46,19 @@ def test_defaults_and_registry() -> None:
 
 def test_tournament_lower_rank_wins_whatever_the_crowding() -> None:
     rng = np.random.default_rng(0)
-    winners = asd.binary_tournament(rng, 50, np.array([0, 1]), np.array([0.0, 1.0]))
+    winners = binary_tournament(rng, 50, np.array([0, 1]), np.array([0.0, 1.0]))
     assert np.all(winners == 0)
 
 
 def test_tournament_equal_rank_larger_scd_wins() -> None:
     rng = np.random.default_rng(0)
-    winners = asd.binary_tournament(rng, 50, np.array([3, 3]), np.array([0.2, 0.9]))
+    winners = binary_tournament(rng, 50, np.array([3, 3]), np.array([0.2, 0.9]))
     assert np.all(winners == 1)
 
 
 def test_tournament_full_tie_is_random() -> None:
     rng = np.random.default_rng(0)
-    winners = asd.binary_tournament(rng, 200, np.array([1, 1]), np.array([0.5, 0.5]))
+    winners = binary_tournament(rng, 200, np.array([1, 1]), np.array([0.5, 0.5]))
     assert 60 < np.count_nonzero(winners == 0) < 140
 
 
@@ -121,8 +126,8 @@ def test_duplicates_are_used_only_to_fill_up() -> None:
     counts = np.ones(4, np.int64)
     rule = _solver(pop_size=4)._survival_rule(X, counts, F, np.zeros(4))
     # 3 unique individuals: the dominated unique one is preferred to the duplicate
-    assert asd.select_unique_first(F, X, counts, 3, rule).tolist() == [0, 2, 3]
-    assert asd.select_unique_first(F, X, counts, 4, rule).tolist() == [0, 1, 2, 3]
+    assert select_unique_first(F, X, counts, 3, rule).tolist() == [0, 2, 3]
+    assert select_unique_first(F, X, counts, 4, rule).tolist() == [0, 1, 2, 3]
 
 
 def test_step_keeps_the_population_size_and_unique_first_front() -> None:
@@ -166,13 +171,17 @@ def test_demo_three_generations_feasible_front_and_elite(demo: hm.Scenario) -> N
     np.testing.assert_array_equal(fast_non_dominated_sort(result.F, result.CV), 0)
     positions = HapsSearchProblem(prob).positions(result.X, result.counts)
     assert all(prob.is_feasible(p[:n]) for p, n in zip(positions, result.counts, strict=True))
+    np.testing.assert_array_equal(result.positions["ecef_m"], positions)
     elite = prob.elite(result.F[:, 0], result.counts, result.CV <= 0)
-    assert result.elite == elite.index
+    assert result.elite == elite
+    i = result.elite.index
+    assert result.elite.n_haps == result.counts[i] and result.elite.avg_peb_m == result.F[i, 0]
+    assert result.elite.feasible
     meets = result.F[:, 0] <= prob.threshold_m
-    if result.elite_meets_threshold:
-        assert result.counts[result.elite] == result.counts[meets].min()
+    if result.elite.meets_threshold:
+        assert result.counts[i] == result.counts[meets].min()
     else:
-        assert not meets.any() and result.F[result.elite, 0] == result.F[:, 0].min()
+        assert not meets.any() and result.F[i, 0] == result.F[:, 0].min()
 
 
 def test_same_seed_gives_identical_results(demo: hm.Scenario) -> None:
@@ -197,7 +206,8 @@ def test_resumed_run_is_bit_identical() -> None:
     other.set_state(state)
     for _ in range(3):
         other.step()
-    for name in ("X", "counts", "F", "CV", "rank", "d_dec", "d_obj", "scd"):
+    assert asd.ASDNSGA2.STATE == ("X", "counts", "F", "CV", "rank", "d_dec", "d_obj", "scd")
+    for name in asd.ASDNSGA2.STATE:
         np.testing.assert_array_equal(getattr(other, name), getattr(solver, name))
     assert other.generation == solver.generation == 6
     assert other.n_evaluations == solver.n_evaluations

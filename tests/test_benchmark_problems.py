@@ -14,11 +14,10 @@ from functools import cache
 import numpy as np
 import pytest
 
-import hapsmodel.solvers.asdnsga2
-import hapsmodel.solvers.nsga3  # noqa: F401  (registers the solvers)
-from hapsmodel.solvers.base import ContinuousProblem, make_options
-from hapsmodel.solvers.driver import run
 from hapsmodel.solvers.nsga3 import das_dennis, default_partitions
+from hapsmodel.solvers.registry import make_options
+from hapsmodel.solvers.run import run
+from hapsmodel.solvers.search import ContinuousProblem
 
 pytest.importorskip("pymoo")
 
@@ -85,9 +84,9 @@ def ours_median_hv(problem: str, solver: str) -> float:
     )
     values = []
     for seed in SEEDS:
-        result = run(
-            search, make_options(solver, pop_size=POP, generations=GENERATIONS, seed=seed), solver
-        )
+        options = make_options(solver, pop_size=POP, generations=GENERATIONS, seed=seed)
+        result = run(search, [solver], options)[solver]
+        assert result.status == "completed" and result.generation == GENERATIONS
         assert result.n_evaluations == EVALUATIONS
         values.append(_hypervolume(result.F))
     return float(np.median(values))

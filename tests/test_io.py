@@ -1,7 +1,9 @@
-"""Tests of hapsmodel.io: scenario.h5 round trip, atomic writes and the reader's checks."""
+"""Tests of hapsmodel.files (hdf5, scenario_file, scenario_schema): scenario.h5 round trip,
+atomic writes, checked opening and the reader's checks."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import stat
@@ -13,8 +15,9 @@ import h5py
 import numpy as np
 import pytest
 
-from hapsmodel import io
 from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.files import hdf5, scenario_schema
+from hapsmodel.files import scenario_file as scenario_io
 from hapsmodel.geodesy import lla_to_ecef
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import CityMeshData, Scenario, Settings
@@ -91,7 +94,7 @@ def scenario() -> Scenario:
 @pytest.fixture
 def scenario_file(tmp_path: Path, scenario: Scenario) -> Path:
     path = tmp_path / "scenario.h5"
-    io.write_scenario(scenario, path)
+    scenario_io.write_scenario(scenario, path)
     return path
 
 
@@ -99,7 +102,7 @@ def scenario_file(tmp_path: Path, scenario: Scenario) -> Path:
 
 
 def test_round_trip_is_exact(scenario: Scenario, scenario_file: Path) -> None:
-    loaded = io.read_scenario(scenario_file)
+    loaded = Scenario.load(scenario_file)
     for name in ARRAY_FIELDS:
         original, read = getattr(scenario, name), getattr(loaded, name)
         np.testing.assert_array_equal(read, original, err_msg=name)
@@ -122,10 +125,15 @@ def test_round_trip_is_exact(scenario: Scenario, scenario_file: Path) -> None:
     assert [type(v) for v in loaded.metadata.values()] == [str, int, float, bool]
 
 
-def test_load_and_save_methods_use_io(tmp_path: Path, scenario: Scenario) -> None:
+def test_load_and_save_methods_use_the_scenario_file(tmp_path: Path, scenario: Scenario) -> None:
     path = tmp_path / "via_methods.h5"
     scenario.save(path)
     np.testing.assert_array_equal(Scenario.load(path).sat_ecef_m, scenario.sat_ecef_m)
+    fields_read = scenario_io.read_scenario_fields(path)
+    assert set(fields_read) == {field.name for field in fields(Scenario)}
+    assert set(fields_read["city"]) == {field.name for field in fields(CityMeshData)}
+    np.testing.assert_array_equal(fields_read["sat_ecef_m"], scenario.sat_ecef_m)
+    assert fields_read["settings"] == scenario.settings
 
 
 def test_file_is_small(scenario_file: Path) -> None:
@@ -133,7 +141,7 @@ def test_file_is_small(scenario_file: Path) -> None:
 
 
 def test_read_arrays_are_read_only(scenario_file: Path) -> None:
-    loaded = io.read_scenario(scenario_file)
+    loaded = Scenario.load(scenario_file)
     arrays = [getattr(loaded, name) for name in (*ARRAY_FIELDS, "skyline_el_deg")]
     arrays += [getattr(loaded.city, name) for name in CITY_ARRAYS]
     for array in arrays:
@@ -144,8 +152,9 @@ def test_read_arrays_are_read_only(scenario_file: Path) -> None:
 
 def test_layout_matches_the_documented_schema(scenario: Scenario, scenario_file: Path) -> None:
     with h5py.File(scenario_file, "r") as h5:
-        assert h5.attrs["schema_version"] == io.SCENARIO_SCHEMA_VERSION == 1
-        assert h5.attrs["kind"] == "hapsmodel-scenario"
+        assert h5.attrs["schema_version"] == scenario_io.SCENARIO_SCHEMA_VERSION == 1
+        assert scenario_io.READABLE_SCENARIO_SCHEMA_VERSIONS == (1,)
+        assert h5.attrs["kind"] == scenario_io.SCENARIO_KIND == "hapsmodel-scenario"
         assert isinstance(h5.attrs["hapsmodel_version"], str)
         skyline = h5["/receivers/skyline_el_deg"]
         assert skyline.dtype == np.float32
@@ -157,11 +166,15 @@ def test_layout_matches_the_documented_schema(scenario: Scenario, scenario_file:
         assert h5["/epochs/worst"].dtype == np.int64
         for path in ("/city/vertices_enu_m", "/city/faces", "/city/face_building"):
             assert h5[path].compression == "gzip", path
+        for spec in scenario_schema.DATASETS:
+            assert isinstance(h5.get(spec.path), h5py.Dataset), spec.path
+            assert h5[spec.path].attrs.get("units", "") == spec.units, spec.path
+            assert (h5[spec.path].compression == "gzip") == spec.compress, spec.path
         assert h5["/satellites/names"].asstr()[0] == scenario.sat_names[0]
         assert h5["/city"].attrs["source"] == "synthetic:test"
         np.testing.assert_array_equal(h5["/city"].attrs["origin_lla"], scenario.city.origin_lla)
         expected = scenario.errors.to_dict() | scenario.errors.information_weights().to_dict()
-        assert set(h5["/errors"].attrs) == set(expected) == set(io._ERROR_ATTRS)
+        assert set(h5["/errors"].attrs) == set(expected) == set(scenario_schema.ERROR_ATTRS)
         np.testing.assert_array_equal(h5["/errors"].attrs["sat_nlos_means_m"], [20, 40, 120])
         assert set(h5["/settings"].attrs) == {field.name for field in fields(Settings)}
         assert dict(h5["/metadata"].attrs) == scenario.metadata
@@ -169,9 +182,9 @@ def test_layout_matches_the_documented_schema(scenario: Scenario, scenario_file:
 
 def test_overwrite_replaces_the_file(tmp_path: Path, scenario: Scenario) -> None:
     path = tmp_path / "s.h5"
-    io.write_scenario(scenario, path)
-    io.write_scenario(replace(scenario, metadata={"second": 2}), path)
-    assert io.read_scenario(path).metadata == {"second": 2}
+    scenario_io.write_scenario(scenario, path)
+    scenario_io.write_scenario(replace(scenario, metadata={"second": 2}), path)
+    assert Scenario.load(path).metadata == {"second": 2}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.h5"]
 
 
@@ -180,8 +193,8 @@ def test_empty_city_and_no_satellites_round_trip(tmp_path: Path, scenario: Scena
         np.zeros((0, 3)), np.zeros((0, 3), int), np.zeros(0, int), np.zeros(0), (0.0, 0.0, 0.0), ""
     )
     bare = replace(scenario, city=empty_city, sat_ecef_m=np.zeros((E, 0, 3)), sat_names=())
-    io.write_scenario(bare, tmp_path / "bare.h5")
-    loaded = io.read_scenario(tmp_path / "bare.h5")
+    scenario_io.write_scenario(bare, tmp_path / "bare.h5")
+    loaded = Scenario.load(tmp_path / "bare.h5")
     assert loaded.city.faces.shape == (0, 3)
     assert loaded.sat_names == ()
     assert loaded.sat_ecef_m.shape == (E, 0, 3)
@@ -191,9 +204,9 @@ def test_empty_city_and_no_satellites_round_trip(tmp_path: Path, scenario: Scena
 
 
 def _fail_on(path: str) -> Callable[..., None]:
-    real = io._write_dataset
+    real = scenario_io._write_dataset
 
-    def write_dataset(h5: h5py.File, spec: io._Spec, array: np.ndarray) -> None:
+    def write_dataset(h5: h5py.File, spec: scenario_schema.DatasetSpec, array: np.ndarray) -> None:
         if spec.path == path:
             raise RuntimeError("disk on fire")
         real(h5, spec, array)
@@ -205,20 +218,20 @@ def test_failed_write_keeps_the_previous_file(
     monkeypatch: pytest.MonkeyPatch, scenario_file: Path, scenario: Scenario
 ) -> None:
     before = scenario_file.read_bytes()
-    monkeypatch.setattr(io, "_write_dataset", _fail_on("/satellites/ecef_m"))
+    monkeypatch.setattr(scenario_io, "_write_dataset", _fail_on("/satellites/ecef_m"))
     with pytest.raises(RuntimeError, match="disk on fire"):
-        io.write_scenario(replace(scenario, metadata={"new": 1}), scenario_file)
+        scenario_io.write_scenario(replace(scenario, metadata={"new": 1}), scenario_file)
     assert scenario_file.read_bytes() == before
     assert [p.name for p in scenario_file.parent.iterdir()] == [scenario_file.name]
-    assert io.read_scenario(scenario_file).metadata == scenario.metadata
+    assert Scenario.load(scenario_file).metadata == scenario.metadata
 
 
 def test_failed_write_to_a_new_path_leaves_nothing(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path, scenario: Scenario
 ) -> None:
-    monkeypatch.setattr(io, "_write_dataset", _fail_on("/city/faces"))
+    monkeypatch.setattr(scenario_io, "_write_dataset", _fail_on("/city/faces"))
     with pytest.raises(RuntimeError):
-        io.write_scenario(scenario, tmp_path / "new.h5")
+        scenario_io.write_scenario(scenario, tmp_path / "new.h5")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -228,7 +241,7 @@ def test_interrupt_in_writer_removes_the_temp_file(tmp_path: Path) -> None:
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        io.atomic_write(tmp_path / "x.h5", writer)
+        hdf5.atomic_write(tmp_path / "x.h5", writer)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -237,7 +250,7 @@ def test_file_system_error_in_writer_is_a_data_file_error(tmp_path: Path) -> Non
         raise OSError(28, "No space left on device")
 
     with pytest.raises(DataFileError, match=r"cannot write .*x.h5: .*No space left.*free space"):
-        io.atomic_write(tmp_path / "x.h5", writer)
+        hdf5.atomic_write(tmp_path / "x.h5", writer)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -245,7 +258,7 @@ def test_file_system_error_in_writer_is_a_data_file_error(tmp_path: Path) -> Non
 def test_new_file_gets_the_umask_permissions(tmp_path: Path, scenario: Scenario) -> None:
     old_umask = os.umask(0o022)
     try:
-        io.write_scenario(scenario, tmp_path / "s.h5")
+        scenario_io.write_scenario(scenario, tmp_path / "s.h5")
     finally:
         os.umask(old_umask)
     assert stat.S_IMODE((tmp_path / "s.h5").stat().st_mode) == 0o644
@@ -253,17 +266,17 @@ def test_new_file_gets_the_umask_permissions(tmp_path: Path, scenario: Scenario)
 
 def test_atomic_write_and_read_kind(tmp_path: Path) -> None:
     path = tmp_path / "result.h5"
-    io.atomic_write(path, lambda h5: h5.attrs.create("kind", "hapsmodel-result"))
-    assert io.read_kind(path) == "hapsmodel-result"
+    hdf5.atomic_write(path, lambda h5: h5.attrs.create("kind", "hapsmodel-result"))
+    assert hdf5.read_kind(path) == "hapsmodel-result"
 
 
 def test_atomic_write_into_a_missing_directory(tmp_path: Path) -> None:
     with pytest.raises(DataFileError, match="does not exist; create it first"):
-        io.atomic_write(tmp_path / "nope" / "x.h5", lambda h5: None)
+        hdf5.atomic_write(tmp_path / "nope" / "x.h5", lambda h5: None)
 
 
 def test_read_kind_of_a_scenario(scenario_file: Path) -> None:
-    assert io.read_kind(scenario_file) == io.SCENARIO_KIND
+    assert hdf5.read_kind(scenario_file) == scenario_io.SCENARIO_KIND
 
 
 @pytest.mark.parametrize(
@@ -278,7 +291,7 @@ def test_read_kind_errors(tmp_path: Path, make: Callable[[Path], None], message:
     path = tmp_path / "file.h5"
     make(path)
     with pytest.raises(DataFileError, match=message):
-        io.read_kind(path)
+        hdf5.read_kind(path)
 
 
 # --------------------------------------------------------------------------- write-side checks
@@ -287,7 +300,7 @@ def test_read_kind_errors(tmp_path: Path, make: Callable[[Path], None], message:
 def test_write_rejects_bad_metadata(tmp_path: Path, scenario: Scenario) -> None:
     bad = replace(scenario, metadata={"spec": {"nested": 1}})
     with pytest.raises(InvalidInputError, match=r"`spec` holds a dict.*str, int, float or bool"):
-        io.write_scenario(bad, tmp_path / "s.h5")
+        scenario_io.write_scenario(bad, tmp_path / "s.h5")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -299,13 +312,14 @@ def test_write_rejects_bad_metadata(tmp_path: Path, scenario: Scenario) -> None:
         ({"sat_names": ("a", "b")}, "with S = 2"),
         ({"settings": Settings(n_min=5, n_max=3)}, r"n_min \(5\) <= n_max \(3\)"),
         ({"worst_epochs": np.array([0.0, 1.0])}, "expected integers"),
+        ({"roi": np.zeros(N, bool)}, "/receivers/roi selects no receiver"),
     ],
 )
 def test_write_rejects_content_the_reader_would_refuse(
     tmp_path: Path, scenario: Scenario, change: dict, message: str
 ) -> None:
     with pytest.raises(InvalidInputError, match=message):
-        io.write_scenario(replace(scenario, **change), tmp_path / "s.h5")
+        scenario_io.write_scenario(replace(scenario, **change), tmp_path / "s.h5")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -348,6 +362,11 @@ EDITS = {
     "schema version 99": (
         _set_attr("/", "schema_version", 99),
         r"schema version 99, but hapsmodel .* reads scenario schema version\(s\) 1 only; upgrade",
+    ),
+    "schema version 0": (
+        _set_attr("/", "schema_version", 0),
+        r"schema version 0, but hapsmodel .* version\(s\) 1 only; rebuild it with `hapsmodel "
+        r"build` with this version of hapsmodel",
     ),
     "schema version is text": (_set_attr("/", "schema_version", "1"), "non-integer"),
     "result file": (_set_attr("/", "kind", "hapsmodel-result"), "'hapsmodel-result' file, not"),
@@ -434,6 +453,10 @@ EDITS = {
         _replace_dataset("/receivers/roi", np.full(N, 2, np.uint8)),
         r"/receivers/roi is 2 at index 0, outside \[0, 1\]",
     ),
+    "empty roi": (
+        _replace_dataset("/receivers/roi", np.zeros(N, bool)),
+        r"/receivers/roi selects no receiver: .* skyline_threshold_deg = 50 deg",
+    ),
     "altitudes swapped": (
         _set_attr("/settings", "alt_min_m", 30_000.0),
         r"alt_min_m \(30000.0\) < alt_max_m \(22000.0\)",
@@ -466,7 +489,7 @@ def test_reader_rejects_damaged_content(scenario_file: Path, case: str) -> None:
     with h5py.File(scenario_file, "r+") as h5:
         edit(h5)
     with pytest.raises(DataFileError, match=message) as caught:
-        io.read_scenario(scenario_file)
+        Scenario.load(scenario_file)
     text = str(caught.value)
     assert str(scenario_file) in text
     assert "\n" not in text
@@ -475,19 +498,19 @@ def test_reader_rejects_damaged_content(scenario_file: Path, case: str) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     path = tmp_path / "absent.h5"
     with pytest.raises(DataFileError, match=r"absent.h5 does not exist; check the path"):
-        io.read_scenario(path)
+        Scenario.load(path)
 
 
 def test_directory_instead_of_file(tmp_path: Path) -> None:
     with pytest.raises(DataFileError, match="is a directory"):
-        io.read_scenario(tmp_path)
+        Scenario.load(tmp_path)
 
 
 def test_text_file_renamed_h5(tmp_path: Path) -> None:
     path = tmp_path / "scenario.h5"
     path.write_text("this is not HDF5\n" * 10)
     with pytest.raises(DataFileError, match=r"scenario.h5 is not an HDF5 file"):
-        io.read_scenario(path)
+        Scenario.load(path)
 
 
 def test_truncated_file(tmp_path: Path, scenario_file: Path) -> None:
@@ -495,9 +518,9 @@ def test_truncated_file(tmp_path: Path, scenario_file: Path) -> None:
     truncated = tmp_path / "truncated.h5"
     truncated.write_bytes(data[: len(data) // 2])
     with pytest.raises(DataFileError, match=r"truncated.h5 is truncated or corrupted"):
-        io.read_scenario(truncated)
+        Scenario.load(truncated)
     with pytest.raises(DataFileError, match="truncated or corrupted"):
-        io.read_kind(truncated)
+        hdf5.read_kind(truncated)
 
 
 def test_foreign_hdf5_file(tmp_path: Path) -> None:
@@ -507,12 +530,43 @@ def test_foreign_hdf5_file(tmp_path: Path) -> None:
         h5.attrs["kind"] = "weather-station"
     with pytest.raises(
         DataFileError,
-        match=r"not a hapsmodel scenario file .*; build one with `hapsmodel build`",
+        match=r"not a hapsmodel scenario file .*; rebuild it with `hapsmodel build`",
     ):
-        io.read_scenario(path)
+        Scenario.load(path)
+
+
+def test_open_file_checks_the_type_and_names_format_errors(scenario_file: Path) -> None:
+    with hdf5.open_file(scenario_file, scenario_io.SCENARIO_FILE) as h5:
+        assert hdf5.text(hdf5.attr(h5, "kind"), "kind") == "hapsmodel-scenario"
+    with (
+        pytest.raises(
+            DataFileError,
+            match=r"scenario file .*scenario.h5: group /nope is missing; the file is damaged or "
+            r"was not written by hapsmodel; rebuild it with `hapsmodel build`",
+        ),
+        hdf5.open_file(scenario_file, scenario_io.SCENARIO_FILE) as h5,
+    ):
+        hdf5.group(h5, "/nope")
+    result_type = hdf5.FileType("hapsmodel-result", "result file", (2,), "run it again")
+    with (
+        pytest.raises(
+            DataFileError,
+            match=r"is a 'hapsmodel-scenario' file, not a result file \('hapsmodel-result'\); "
+            r"pass a result file",
+        ),
+        hdf5.open_file(scenario_file, result_type),
+    ):
+        pytest.fail("the body must not run for a file of another kind")
+
+
+def test_file_sha256_is_the_digest_of_the_bytes(tmp_path: Path, scenario_file: Path) -> None:
+    expected = hashlib.sha256(scenario_file.read_bytes()).hexdigest()
+    assert hdf5.file_sha256(scenario_file) == expected and len(expected) == 64
+    with pytest.raises(DataFileError, match=r"cannot read .*absent.h5 to fingerprint it"):
+        hdf5.file_sha256(tmp_path / "absent.h5")
 
 
 def test_copy_of_a_valid_file_reads(tmp_path: Path, scenario_file: Path) -> None:
     copy = tmp_path / "copy.h5"
     shutil.copyfile(scenario_file, copy)
-    assert io.read_scenario(copy).n_receivers == N
+    assert Scenario.load(copy).n_receivers == N

@@ -8,16 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _problems import start
 
 import hapsmodel.solvers.mopso as mp
+import hapsmodel.solvers.swarm as sw
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import (
-    ContinuousProblem,
-    HapsSearchProblem,
-    available_solvers,
-    make_options,
-)
-from hapsmodel.solvers.driver import run, start
+from hapsmodel.solvers.genetic import GeneticOptions
+from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
+from hapsmodel.solvers.run import Checkpoint, run, solve
+from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem, SearchProblem
 from hapsmodel.solvers.sorting import dominates_matrix, unique_mask
 
 REPO = Path(__file__).resolve().parents[1]
@@ -25,7 +24,7 @@ DEMO_H5 = REPO / "scenarios" / "demo.h5"
 
 
 @dataclass
-class ToyProblem:
+class ToyProblem(SearchProblem):
     """A variable-length problem in the unit square: (mean squared distance to a target, n)."""
 
     n_min: int = 1
@@ -60,8 +59,12 @@ def _blocks(rows: list[list[list[float]]], n_max: int) -> np.ndarray:
 
 
 def test_registered_with_table_ii_defaults_and_checked_options() -> None:
-    assert "mopso" in available_solvers()
+    assert "mopso" in [info.name for info in available_solvers()]
+    info = solver_info("mopso")
+    assert info.cls is mp.MOPSO and info.population_based and info.accepts_warm_start
+    assert {"w", "c1", "c2", "archive_size", "v_max_fraction"} <= set(info.option_names)
     o = make_options("mopso")
+    assert isinstance(o, mp.MOPSOOptions) and isinstance(o, GeneticOptions)
     assert (o.w, o.c1, o.c2, o.archive_size, o.v_max_fraction) == (0.5, 1.5, 2.0, None, 0.5)
     assert (o.pop_size, o.p_m, o.eta_m) == (100, 0.1, 20.0)
     assert o.capacity == 100 and make_options("mopso", archive_size=7).capacity == 7
@@ -89,13 +92,13 @@ def test_stratified_archive_update_by_hand() -> None:
     counts = np.array([1, 2, 2, 3, 3, 3, 4, 2])
     F = np.column_stack([[40, 30, 35, 32, 20, 20, 10, 30], counts]).astype(float)
     CV = np.array([0, 0, 0, 0, 0, 0, 0.5, 0])
-    keep = mp.update_archive(X, counts, F, CV, size=10)
+    keep = sw.update_archive(X, counts, F, CV, size=10)
     np.testing.assert_array_equal(keep, [0, 1, 4])
     assert len(np.unique(counts[keep])) == len(keep)  # at most one member per count
 
     # nothing feasible: the least-violating members form the archive
     CV_all = np.array([3.0, 2.0, 2.0, 5.0, 4.0, 4.0, 1.0, 2.5])
-    np.testing.assert_array_equal(mp.update_archive(X, counts, F, CV_all, size=10), [6])
+    np.testing.assert_array_equal(sw.update_archive(X, counts, F, CV_all, size=10), [6])
 
 
 def test_single_count_archive_is_the_truncated_non_dominated_set() -> None:
@@ -106,9 +109,9 @@ def test_single_count_archive_is_the_truncated_non_dominated_set() -> None:
     counts = np.ones(60, np.int64)
     CV = np.zeros(60)
     # the dominated extras are gone; every non-dominated point stays when there is room
-    np.testing.assert_array_equal(mp.update_archive(X, counts, F, CV, size=100), np.arange(40))
+    np.testing.assert_array_equal(sw.update_archive(X, counts, F, CV, size=100), np.arange(40))
     # too many: truncated by crowding, the two extremes (infinite crowding) survive
-    keep = mp.update_archive(X, counts, F, CV, size=10)
+    keep = sw.update_archive(X, counts, F, CV, size=10)
     assert len(keep) == 10 and {0, 39} <= set(keep.tolist())
     assert not dominates_matrix(F[keep]).any()
 
@@ -121,7 +124,7 @@ def test_leader_has_the_particles_count_and_wins_on_crowding() -> None:
     archive_counts = np.array([1, 2, 2, 3, 3, 3])
     crowding = np.array([0.5, np.inf, 0.1, 0.2, 0.3, 0.4])
     counts = rng.integers(1, 5, 200)
-    leaders = mp.select_leaders(counts, archive_counts, crowding, rng)
+    leaders = sw.select_leaders(counts, archive_counts, crowding, rng)
     has = counts <= 3
     np.testing.assert_array_equal(archive_counts[leaders[has]], counts[has])
     assert np.all(leaders[~has] == -1)
@@ -138,7 +141,7 @@ def test_a_valid_leader_is_kept_and_an_invalid_one_redrawn() -> None:
     current = np.array([2, 3, 0, -1, 0, 5])
     rng = np.random.default_rng(1)
     state = rng.bit_generator.state
-    leaders = mp.select_leaders(counts, archive_counts, crowding, rng, current)
+    leaders = sw.select_leaders(counts, archive_counts, crowding, rng, current)
     # kept: member 2 (count 2, even though the least crowded) and member 3 (count 3)
     # redrawn: particle 2 (its leader has count 1) and particle 3 (none) by the tournament,
     # particle 4's leader is kept; particle 5 has no same-count member at all
@@ -146,7 +149,7 @@ def test_a_valid_leader_is_kept_and_an_invalid_one_redrawn() -> None:
     assert leaders[2] in (4, 5)
     # only the redrawn particles consume draws: the same as drawing for them alone
     rng.bit_generator.state = state
-    alone = mp.select_leaders(counts[[2, 3]], archive_counts, crowding, rng)
+    alone = sw.select_leaders(counts[[2, 3]], archive_counts, crowding, rng)
     np.testing.assert_array_equal(leaders[[2, 3]], alone)
 
 
@@ -171,7 +174,7 @@ def test_leaders_in_a_run_always_share_the_count() -> None:
     prob = ToyProblem()
     s = start(prob, mp.MOPSOOptions(pop_size=20, generations=10, seed=2, p_m=0.3), "mopso")
     for _ in range(8):
-        leaders = mp.select_leaders(s.counts, s.archive_counts, s.archive_crowding, s.rng)
+        leaders = sw.select_leaders(s.counts, s.archive_counts, s.archive_crowding, s.rng)
         ok = leaders >= 0
         np.testing.assert_array_equal(s.archive_counts[leaders[ok]], s.counts[ok])
         missing = ~np.isin(s.counts, s.archive_counts)
@@ -224,7 +227,7 @@ def test_each_block_flies_toward_its_annd_counterpart() -> None:
     # block 0 moved down toward (0.3, 0.3), block 1 up toward (0.7, 0.7)
     assert np.all(s.V[:, 0] <= 0) and np.all(s.V[:, 1] >= 0)
     np.testing.assert_array_equal(
-        mp.matched_targets(
+        sw.matched_targets(
             np.array([x]), np.array([2]), np.array([pbest]), np.array([2]), np.array([True])
         )[0],
         pb,
@@ -258,11 +261,11 @@ def test_velocity_is_clamped_and_corrected_by_the_repair() -> None:
 def test_carry_velocity_follows_surviving_blocks() -> None:
     old = np.array([[0.1, 0.1], [0.2, 0.2], [0.3, 0.3]])
     v = np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
-    got, survived = mp.carry_velocity(old, v, old[[0, 2]])
+    got, survived = sw.carry_velocity(old, v, old[[0, 2]])
     np.testing.assert_array_equal(got, v[[0, 2]])
     assert survived.all()
     new = np.vstack([old, [[0.9, 0.4]]])
-    got, survived = mp.carry_velocity(old, v, new)
+    got, survived = sw.carry_velocity(old, v, new)
     np.testing.assert_array_equal(got, np.vstack([v, [[0.0, 0.0]]]))
     np.testing.assert_array_equal(survived, [True, True, True, False])
 
@@ -331,11 +334,7 @@ def test_feasible_after_ipopt_repair_with_a_separation_constraint(demo_problem) 
 
 
 def _toy_run(seed: int, generations: int = 15):
-    return run(
-        ToyProblem(),
-        mp.MOPSOOptions(pop_size=16, generations=generations, seed=seed, p_m=0.3),
-        "mopso",
-    )
+    return solve(ToyProblem(), "mopso", pop_size=16, generations=generations, seed=seed, p_m=0.3)
 
 
 def test_same_seed_gives_identical_results() -> None:
@@ -364,22 +363,55 @@ def test_state_round_trip_continues_identically() -> None:
     for _ in range(8):
         resumed.step()
     a, b = ref.get_state(), resumed.get_state()
-    for k in mp.MOPSO._ARRAYS:
+    for k in mp.MOPSO.STATE:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     assert a["rng_state"] == b["rng_state"] and a["n_evaluations"] == b["n_evaluations"]
 
 
-def test_driver_resume_matches_an_uninterrupted_run() -> None:
-    prob = ToyProblem()
-    full = run(prob, mp.MOPSOOptions(pop_size=16, generations=10, seed=3), "mopso")
-    part = start(prob, mp.MOPSOOptions(pop_size=16, generations=10, seed=3), "mopso")
-    run(prob, mp.MOPSOOptions(pop_size=16, generations=4, seed=3), "mopso", solver=part)
-    fresh = mp.MOPSO(prob, mp.MOPSOOptions(pop_size=16, generations=10, seed=3))
-    fresh.set_state(part.get_state())
-    res = run(prob, fresh.options, "mopso", solver=fresh)
+def _assert_same_run(res, full) -> None:
     for name in ("X", "counts", "F", "CV"):
         np.testing.assert_array_equal(getattr(res, name), getattr(full, name))
+    assert res.status == full.status == "completed"
+    assert res.generation == full.generation == 10
+    assert res.n_evaluations == full.n_evaluations == 16 * 11
     assert [h["n_evals"] for h in res.history] == [h["n_evals"] for h in full.history]
+    assert [h["generation"] for h in res.history] == list(range(1, 11))
+    assert [h["best_by_count"] for h in res.history] == [h["best_by_count"] for h in full.history]
+
+
+def test_run_continued_with_more_generations_matches_an_uninterrupted_run() -> None:
+    prob = ToyProblem()
+    full = run(prob, ["mopso"], mp.MOPSOOptions(pop_size=16, generations=10, seed=3))["mopso"]
+    saved: list[Checkpoint] = []
+    part = run(
+        prob,
+        ["mopso"],
+        mp.MOPSOOptions(pop_size=16, generations=4, seed=3),
+        on_checkpoint=saved.append,
+    )["mopso"]
+    assert part.generation == 4 and [c.status for c in saved] == ["completed"]
+    res = run(
+        prob, ["mopso"], mp.MOPSOOptions(pop_size=16, generations=10, seed=3), resume=saved[-1]
+    )["mopso"]
+    _assert_same_run(res, full)
+
+
+def test_interrupted_run_resumes_to_the_uninterrupted_result() -> None:
+    prob = ToyProblem()
+    opts = mp.MOPSOOptions(pop_size=16, generations=10, seed=3)
+    full = run(prob, ["mopso"], opts)["mopso"]
+    rounds: list[int] = []
+    saved: list[Checkpoint] = []
+
+    def should_stop() -> bool:
+        rounds.append(1)
+        return len(rounds) == 4
+
+    part = run(prob, ["mopso"], opts, should_stop=should_stop, on_checkpoint=saved.append)
+    assert part["mopso"].status == "interrupted" and part["mopso"].generation == 4
+    assert [c.status for c in saved] == ["interrupted"]
+    assert saved[-1].states["mopso"]["generation"] == 4
+    _assert_same_run(run(prob, ["mopso"], opts, resume=saved[-1])["mopso"], full)
 
 
 # --------------------------------------------------------------------------- benchmarks
@@ -407,7 +439,7 @@ def test_hypervolume_against_pymoo_nsga2(name: str) -> None:
     ours, theirs = [], []
     for seed in range(5):
         # 100 initial + 99 x 100 = 10,000 evaluations, as NSGA-II's budget below
-        res = run(problem, mp.MOPSOOptions(generations=99, seed=seed), "mopso")
+        res = solve(problem, "mopso", generations=99, seed=seed)
         assert res.n_evaluations == 10_000
         ours.append(hv(res.F))
         ref = minimize(pymoo_problem, NSGA2(pop_size=100), ("n_eval", 10_000), seed=seed)

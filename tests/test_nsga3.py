@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _problems import small_zdt1
+from _problems import small_zdt1, start
 
 import hapsmodel as hm
 import hapsmodel.solvers.nsga3 as n3
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import HapsSearchProblem, make_options, solve
-from hapsmodel.solvers.driver import start
+from hapsmodel.solvers.genetic import GeneticOptions
+from hapsmodel.solvers.registry import make_options, solver_info
+from hapsmodel.solvers.run import solve
+from hapsmodel.solvers.search import HapsSearchProblem
 from hapsmodel.solvers.sorting import fast_non_dominated_sort
 
 
@@ -26,7 +28,9 @@ def _solver(pop_size: int = 8, **options: float) -> n3.NSGA3:
 
 def test_options_defaults_and_validation() -> None:
     o = make_options("nsga3")
-    assert isinstance(o, n3.NSGA3Options)
+    assert isinstance(o, n3.NSGA3Options) and isinstance(o, GeneticOptions)
+    info = solver_info("nsga3")
+    assert info.cls is n3.NSGA3 and info.population_based and info.accepts_warm_start
     assert (o.d_dec_th, o.blx_alpha, o.n_partitions) == (0.5, 0.5, None)
     with pytest.raises(InvalidInputError, match="d_dec_th"):
         n3.NSGA3Options(d_dec_th=1.2)
@@ -197,7 +201,10 @@ def test_demo_three_generations_feasible_front_and_elite(demo: hm.Scenario) -> N
     np.testing.assert_array_equal(fast_non_dominated_sort(result.F, result.CV), 0)
     positions = HapsSearchProblem(prob).positions(result.X, result.counts)
     assert all(prob.is_feasible(p[:n]) for p, n in zip(positions, result.counts, strict=True))
-    assert result.elite == prob.elite(result.F[:, 0], result.counts, result.CV <= 0).index
+    np.testing.assert_array_equal(result.positions["ecef_m"], positions)
+    elite = prob.elite(result.F[:, 0], result.counts, result.CV <= 0)
+    assert result.elite == elite and result.elite.feasible
+    assert result.elite.n_haps == result.counts[elite.index]
 
 
 def test_same_seed_identical_and_resume_bit_identical() -> None:
@@ -213,6 +220,7 @@ def test_same_seed_identical_and_resume_bit_identical() -> None:
     c.set_state(state)
     for _ in range(3):
         c.step()
-    for name in ("X", "counts", "F", "CV", "rank", "d_dec", "rho"):
+    assert n3.NSGA3.STATE == ("X", "counts", "F", "CV", "rank", "d_dec", "rho")
+    for name in n3.NSGA3.STATE:
         np.testing.assert_array_equal(getattr(c, name), getattr(a, name))
     assert c.generation == a.generation == 6

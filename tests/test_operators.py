@@ -1,4 +1,5 @@
-"""Variable-length variation operators and the ANND distance (hand-checked small cases)."""
+"""Variable-length variation operators (operators.py) and the ANND distance (matching.py),
+hand-checked small cases."""
 
 from __future__ import annotations
 
@@ -11,17 +12,16 @@ import pytest
 import hapsmodel
 from hapsmodel.constraints import min_separation_m
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import ContinuousProblem, HapsSearchProblem, initial_population
+from hapsmodel.solvers.matching import annd, annd_matrix, decision_crowding
 from hapsmodel.solvers.operators import (
-    annd,
-    annd_matrix,
-    decision_crowding,
     mutate_count,
     polynomial_mutation,
     variable_blx,
     variable_sbx,
     variation,
 )
+from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 LO2, HI2 = np.zeros(2), np.full(2, 10.0)
