@@ -69,21 +69,16 @@ class ASDNSGA2Options(GeneticOptions):
     ----------
     d_dec_th, d_obj_th : float
         Normalized decision / objective crowding a first-front parent must exceed for SBX.
-    blx_alpha : float
-        Extension factor of BLX-alpha.
     """
 
     d_dec_th: float = 0.5
     d_obj_th: float = 0.5
-    blx_alpha: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for name in ("d_dec_th", "d_obj_th"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise InvalidInputError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
-        if self.blx_alpha < 0.0:
-            raise InvalidInputError(f"blx_alpha must be >= 0, got {self.blx_alpha}")
 
 
 @register

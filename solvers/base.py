@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.search import SearchProblem
 
-__all__ = ["Solver", "SolverOptions", "check_seed"]
+__all__ = ["Solver", "SolverOptions", "check_seed", "real_number", "whole_number"]
 
 _SEED_MAX = 2**63 - 1
 
@@ -45,6 +45,22 @@ def check_seed(seed: Any) -> int:
     if not 0 <= int(seed) <= _SEED_MAX:
         raise InvalidInputError(f"seed must lie in 0..2**63-1, got {seed}")
     return int(seed)
+
+
+def whole_number(name: str, value: Any, minimum: int) -> int:
+    """``value`` as an int >= ``minimum``, or an InvalidInputError naming the option."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidInputError(f"{name} must be a whole number >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise InvalidInputError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def real_number(name: str, value: Any) -> float:
+    """``value`` as a float, or an InvalidInputError naming the option."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True)

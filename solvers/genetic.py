@@ -13,16 +13,17 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import Solver, SolverOptions
+from hapsmodel.solvers.base import Solver, SolverOptions, real_number
 from hapsmodel.solvers.matching import decision_crowding
 from hapsmodel.solvers.operators import variation
 from hapsmodel.solvers.population import (
+    PopulationOptions,
     crossover_triggers,
     initial_population,
     mutation_triggers,
@@ -44,63 +45,28 @@ __all__ = [
     "crossover_kinds",
     "front_crowding",
     "select_unique_first",
-    "whole_number",
 ]
 
 SurvivalRule = Callable[[NDArray[np.int64], int], NDArray[np.int64]]
 """``rule(candidates, n) -> chosen``: ``n`` survivors out of the candidate indices."""
 
 
-def whole_number(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int >= ``minimum``, or an InvalidInputError naming the option."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InvalidInputError(f"{name} must be a whole number >= {minimum}, got {value!r}")
-    if int(value) < minimum:
-        raise InvalidInputError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InvalidInputError(f"{name} must be a number, got {value!r}")
-    return float(value)
-
-
 @dataclass(frozen=True)
-class GeneticOptions(SolverOptions):
-    """Options of the population-based metaheuristics; defaults are the method's Table II.
+class GeneticOptions(PopulationOptions):
+    """Options of the genetic solvers: the population ones (Table II) plus BLX-alpha.
 
     Attributes
     ----------
-    generations : int
-        Generations after the initial population (which is not counted): the run makes
-        ``pop_size * (generations + 1)`` evaluations.
-    pop_size : int
-        Even, >= 4.
-    p_c, p_m : float
-        Crossover and mutation probabilities.
-    eta_c, eta_m : float
-        Distribution indices of SBX and polynomial mutation.
+    blx_alpha : float
+        Extension factor of BLX-alpha.
     """
 
-    generations: int = 200
-    pop_size: int = 100
-    p_c: float = 0.9
-    p_m: float = 0.1
-    eta_c: float = 20.0
-    eta_m: float = 20.0
+    blx_alpha: float = 0.5
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        whole_number("generations", self.generations, 1)
-        if whole_number("pop_size", self.pop_size, 4) % 2:
-            raise InvalidInputError(f"pop_size must be an even number >= 4, got {self.pop_size}")
-        for name in ("p_c", "p_m"):
-            if not 0.0 <= _real(name, getattr(self, name)) <= 1.0:
-                raise InvalidInputError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
-        for name in ("eta_c", "eta_m"):
-            if not _real(name, getattr(self, name)) > 0.0:
-                raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if real_number("blx_alpha", self.blx_alpha) < 0.0:
+            raise InvalidInputError(f"blx_alpha must be >= 0, got {self.blx_alpha}")
 
 
 def front_crowding(

@@ -92,9 +92,9 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.genetic import GeneticOptions
 from hapsmodel.solvers.operators import mutate_count, polynomial_mutation
 from hapsmodel.solvers.population import (
+    PopulationOptions,
     initial_population,
     mutation_triggers,
     pairwise_memory_bytes,
@@ -114,7 +114,7 @@ __all__ = ["MOPSO", "MOPSOOptions"]
 
 
 @dataclass(frozen=True)
-class MOPSOOptions(GeneticOptions):
+class MOPSOOptions(PopulationOptions):
     """MOPSO options: the population ones (Table II) plus the swarm coefficients.
 
     Attributes
@@ -202,7 +202,7 @@ class MOPSO(Solver):
         lower = np.asarray(problem.block_lower, float)
         upper = np.asarray(problem.block_upper, float)
         self._bounds = (lower, upper)
-        self._v_max = options.v_max_fraction * (upper - lower)
+        self._v_max = self.options.v_max_fraction * (upper - lower)
 
     @property
     def total_steps(self) -> int:

@@ -82,22 +82,17 @@ class NSGA3Options(GeneticOptions):
     ----------
     d_dec_th : float
         Normalized decision crowding a first-front parent must exceed for SBX.
-    blx_alpha : float
-        Extension factor of BLX-alpha.
     n_partitions : int, optional
         Das-Dennis partitions; default :func:`default_partitions` of the population size.
     """
 
     d_dec_th: float = 0.5
-    blx_alpha: float = 0.5
     n_partitions: int | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 0.0 <= self.d_dec_th <= 1.0:
             raise InvalidInputError(f"d_dec_th must lie in [0, 1], got {self.d_dec_th}")
-        if self.blx_alpha < 0.0:
-            raise InvalidInputError(f"blx_alpha must be >= 0, got {self.blx_alpha}")
         if self.n_partitions is not None and int(self.n_partitions) < 1:
             raise InvalidInputError(f"n_partitions must be >= 1, got {self.n_partitions}")
 

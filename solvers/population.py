@@ -10,19 +10,60 @@ variation rules, not from luck.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.solvers.base import SolverOptions, real_number, whole_number
 from hapsmodel.solvers.search import SearchProblem
 
 __all__ = [
+    "PopulationOptions",
     "crossover_triggers",
     "initial_population",
     "mutation_triggers",
     "pairwise_memory_bytes",
 ]
+
+
+@dataclass(frozen=True)
+class PopulationOptions(SolverOptions):
+    """Options of the population-based metaheuristics; defaults are the method's Table II.
+
+    Attributes
+    ----------
+    generations : int
+        Generations after the initial population (which is not counted): the run makes
+        ``pop_size * (generations + 1)`` evaluations.
+    pop_size : int
+        Even, >= 4.
+    p_c, p_m : float
+        Crossover and mutation probabilities.
+    eta_c, eta_m : float
+        Distribution indices of SBX and polynomial mutation.
+    """
+
+    generations: int = 200
+    pop_size: int = 100
+    p_c: float = 0.9
+    p_m: float = 0.1
+    eta_c: float = 20.0
+    eta_m: float = 20.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        whole_number("generations", self.generations, 1)
+        if whole_number("pop_size", self.pop_size, 4) % 2:
+            raise InvalidInputError(f"pop_size must be an even number >= 4, got {self.pop_size}")
+        for name in ("p_c", "p_m"):
+            if not 0.0 <= real_number(name, getattr(self, name)) <= 1.0:
+                raise InvalidInputError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        for name in ("eta_c", "eta_m"):
+            if not real_number(name, getattr(self, name)) > 0.0:
+                raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
 
 
 def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> NDArray:

@@ -46,8 +46,7 @@ import numpy as np
 from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.result import Checkpoint, Result
-from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.genetic import whole_number
+from hapsmodel.solvers.base import Solver, SolverOptions, whole_number
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
 from hapsmodel.solvers.search import SearchProblem, as_search_problem
@@ -424,7 +423,7 @@ def run(
         loop.restore(resume)
     while not loop.done:
         loop.round(on_step)
-        if should_stop is not None and should_stop():
+        if should_stop is not None and should_stop() and not loop.done:
             return save("interrupted")
         if every and loop.generation % every == 0 and not loop.done:
             save("running")

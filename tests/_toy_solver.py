@@ -28,8 +28,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers import registry
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.genetic import GeneticOptions
-from hapsmodel.solvers.population import initial_population, mutation_triggers
+from hapsmodel.solvers.population import PopulationOptions, initial_population, mutation_triggers
 from hapsmodel.solvers.registry import register
 
 __all__ = [
@@ -76,7 +75,7 @@ class ToyRandomSearch(Solver):
     """Perturb random parents, change counts at random, keep the best ``pop_size``."""
 
     name = TOY_NAME
-    Options: ClassVar[type[SolverOptions]] = GeneticOptions
+    Options: ClassVar[type[SolverOptions]] = PopulationOptions
     population_based = True
     accepts_warm_start = True
     STATE = ("X", "counts", "F", "CV")

@@ -13,7 +13,7 @@ from _problems import start
 import hapsmodel.solvers.mopso as mp
 import hapsmodel.solvers.swarm as sw
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.genetic import GeneticOptions
+from hapsmodel.solvers.population import PopulationOptions
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import Checkpoint, run, solve
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem, SearchProblem
@@ -64,7 +64,7 @@ def test_registered_with_table_ii_defaults_and_checked_options() -> None:
     assert info.cls is mp.MOPSO and info.population_based and info.accepts_warm_start
     assert {"w", "c1", "c2", "archive_size", "v_max_fraction"} <= set(info.option_names)
     o = make_options("mopso")
-    assert isinstance(o, mp.MOPSOOptions) and isinstance(o, GeneticOptions)
+    assert isinstance(o, mp.MOPSOOptions) and isinstance(o, PopulationOptions)
     assert (o.w, o.c1, o.c2, o.archive_size, o.v_max_fraction) == (0.5, 1.5, 2.0, None, 0.5)
     assert (o.pop_size, o.p_m, o.eta_m) == (100, 0.1, 20.0)
     assert o.capacity == 100 and make_options("mopso", archive_size=7).capacity == 7

@@ -298,3 +298,22 @@ def test_continuous_problems_get_results_without_positions() -> None:
         result.configuration(0)
     with pytest.raises(InvalidInputError, match="PlacementProblem"):
         solve("not a problem", TOY_NAME)
+
+
+def test_a_stop_asked_on_the_last_round_ends_completed(problem: PlacementProblem) -> None:
+    statuses: list[str] = []
+    results = run(
+        problem, [TOY_NAME], {**SMALL, "generations": 1}, should_stop=lambda: True,
+        on_checkpoint=lambda checkpoint: statuses.append(checkpoint.status),
+    )  # fmt: skip
+    assert statuses == ["completed"] and results[TOY_NAME].status == "completed"
+
+
+def test_solvers_accept_plain_base_options(problem: PlacementProblem) -> None:
+    """Every registered solver builds from a plain SolverOptions (its own defaults filled in)."""
+    from hapsmodel.solvers.base import SolverOptions
+
+    search = HapsSearchProblem(problem)
+    for info in available_solvers():
+        solver = info.cls(search, SolverOptions(seed=3))
+        assert isinstance(solver.options, info.cls.Options) and solver.options.seed == 3

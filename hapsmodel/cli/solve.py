@@ -30,7 +30,7 @@ from hapsmodel.ranging import preset
 from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run
-from hapsmodel.solvers.genetic import whole_number
+from hapsmodel.solvers.base import whole_number
 from hapsmodel.solvers.run import check_resumable, solver_options
 from hapsmodel.summaries import format_result_summary, result_summary
 
