@@ -17,9 +17,11 @@ Nothing else in the package is touched to add them.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -40,6 +42,7 @@ __all__ = [
     "ToyWideSearch",
     "install",
     "registered",
+    "subprocess_env",
 ]
 
 TOY_NAME = "toy-random"
@@ -188,6 +191,41 @@ class ToyScan(Solver):
         """The non-dominated bests so far."""
         keep = np.flatnonzero(_ranks(self.F, self.CV) == 0)
         return self.X[keep], self.counts[keep], self.F[keep], self.CV[keep]
+
+
+SITECUSTOMIZE = f"""
+import os, sys, time
+sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})
+import _toy_solver
+_toy_solver.install()
+_delay_s = float(os.environ.get("HAPSMODEL_TEST_EVAL_SLEEP_S") or 0)
+_block_after = int(os.environ.get("HAPSMODEL_TEST_BLOCK_AFTER_EVALS") or 0)
+if _delay_s or _block_after:
+    from hapsmodel.solvers.search import HapsSearchProblem
+    _evaluate = HapsSearchProblem.evaluate
+    _calls = [0]
+    def _slow_evaluate(self, X, counts):
+        _calls[0] += 1
+        if _block_after and _calls[0] > _block_after:
+            time.sleep(3600)  # the run is held here until the test kills it
+        time.sleep(_delay_s)
+        return _evaluate(self, X, counts)
+    HapsSearchProblem.evaluate = _slow_evaluate
+"""
+
+
+def subprocess_env(tmp_path: Path, delay_s: float, block_after: int = 0) -> dict[str, str]:
+    """Environment for a ``python -m hapsmodel`` subprocess that has the toy solvers (through
+    a ``sitecustomize`` module in ``tmp_path/site``), sleeps ``delay_s`` in every evaluation,
+    and - with ``block_after`` - holds its evaluation number ``block_after + 1`` until killed."""
+    site = tmp_path / "site"
+    site.mkdir(exist_ok=True)
+    (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    env["HAPSMODEL_TEST_EVAL_SLEEP_S"] = str(delay_s)
+    env["HAPSMODEL_TEST_BLOCK_AFTER_EVALS"] = str(block_after)
+    return env
 
 
 def install() -> None:

@@ -10,7 +10,6 @@ that a run can be killed half-way.
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import subprocess
@@ -23,7 +22,7 @@ from typing import Any
 import h5py
 import numpy as np
 import pytest
-from _toy_solver import TOY_NAME, TOY_SCAN_NAME, TOY_WIDE_NAME, registered
+from _toy_solver import TOY_NAME, TOY_SCAN_NAME, TOY_WIDE_NAME, registered, subprocess_env
 
 from hapsmodel import PlacementProblem, Scenario
 from hapsmodel.cli import main
@@ -34,25 +33,6 @@ TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 DEMO_H5 = REPO / "scenarios" / "demo.h5"
 TINY = ["--generations", "3", "--pop-size", "8"]
-SITECUSTOMIZE = f"""
-import os, sys, time
-sys.path.insert(0, {str(TESTS)!r})
-import _toy_solver
-_toy_solver.install()
-_delay_s = float(os.environ.get("HAPSMODEL_TEST_EVAL_SLEEP_S") or 0)
-_block_after = int(os.environ.get("HAPSMODEL_TEST_BLOCK_AFTER_EVALS") or 0)
-if _delay_s or _block_after:
-    from hapsmodel.solvers.search import HapsSearchProblem
-    _evaluate = HapsSearchProblem.evaluate
-    _calls = [0]
-    def _slow_evaluate(self, X, counts):
-        _calls[0] += 1
-        if _block_after and _calls[0] > _block_after:
-            time.sleep(3600)  # the run is held here until the test kills it
-        time.sleep(_delay_s)
-        return _evaluate(self, X, counts)
-    HapsSearchProblem.evaluate = _slow_evaluate
-"""
 
 
 @pytest.fixture(autouse=True)
@@ -295,17 +275,6 @@ def test_info_of_a_damaged_result_file(
 # --------------------------------------------------------------------------- kill and resume
 
 
-def _env(tmp_path: Path, delay_s: float, block_after: int = 0) -> dict[str, str]:
-    site = tmp_path / "site"
-    site.mkdir(exist_ok=True)
-    (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    env["HAPSMODEL_TEST_EVAL_SLEEP_S"] = str(delay_s)
-    env["HAPSMODEL_TEST_BLOCK_AFTER_EVALS"] = str(block_after)
-    return env
-
-
 def _wait_for_checkpoint(
     process: subprocess.Popen[str], path: Path, generation: int
 ) -> ResultFile:
@@ -333,7 +302,7 @@ def _kill_then_resume(tmp_path: Path, solvers: list[str]) -> tuple[Path, ResultF
     args += ["--generations", "6", "--pop-size", "8", "--checkpoint-every", "2", "-o", str(path)]
     process = subprocess.Popen(
         args,
-        env=_env(tmp_path, 0.0, block_after=len(solvers) * (1 + 4)),
+        env=subprocess_env(tmp_path, 0.0, block_after=len(solvers) * (1 + 4)),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -350,7 +319,7 @@ def _kill_then_resume(tmp_path: Path, solvers: list[str]) -> tuple[Path, ResultF
     assert after_kill.status == "running" and after_kill.generation == seen.generation == 4
     resumed = subprocess.run(
         [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), "--resume", str(path)],
-        env=_env(tmp_path, 0.0),
+        env=subprocess_env(tmp_path, 0.0),
         capture_output=True,
         text=True,
         timeout=120,
@@ -387,7 +356,8 @@ def test_ctrl_c_in_the_cli_saves_and_says_how_to_resume(tmp_path: Path) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), "--solver", TOY_NAME,
          "--generations", "50", "--pop-size", "8", "--checkpoint-every", "1", "-o", str(path)],
-        env=_env(tmp_path, 0.1), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env=subprocess_env(tmp_path, 0.1),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
         _wait_for_checkpoint(process, path, 1)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _toy_solver import TOY_NAME, TOY_WIDE_NAME
+from _toy_solver import TOY_NAME, TOY_WIDE_NAME, subprocess_env
 
 from hapsmodel.exceptions import DataFileError
 from hapsmodel.files.hdf5 import atomic_write, remove_stale_temp_files
@@ -31,31 +31,7 @@ from hapsmodel.result import ResultFile, read_results
 
 TESTS = Path(__file__).resolve().parent
 DEMO_H5 = TESTS.parent / "scenarios" / "demo.h5"
-SITECUSTOMIZE = f"""
-import os, sys, time
-sys.path.insert(0, {str(TESTS)!r})
-import _toy_solver
-_toy_solver.install()
-_delay_s = float(os.environ.get("HAPSMODEL_TEST_EVAL_SLEEP_S") or 0)
-if _delay_s:
-    from hapsmodel.solvers.search import HapsSearchProblem
-    _evaluate = HapsSearchProblem.evaluate
-    def _slow_evaluate(self, X, counts):
-        time.sleep(_delay_s)
-        return _evaluate(self, X, counts)
-    HapsSearchProblem.evaluate = _slow_evaluate
-"""
 RUN = ["--solver", TOY_NAME, "--solver", TOY_WIDE_NAME, "--generations", "8", "--pop-size", "8"]
-
-
-def _env(tmp_path: Path, delay_s: float) -> dict[str, str]:
-    site = tmp_path / "site"
-    site.mkdir(exist_ok=True)
-    (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    env["HAPSMODEL_TEST_EVAL_SLEEP_S"] = str(delay_s)
-    return env
 
 
 def _solve(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
@@ -119,9 +95,9 @@ def _kill_at(out: Path, env: dict[str, str], delay_s: float) -> int:
 def test_sigkill_at_random_moments_then_resume_ends_identical(
     tmp_path: Path, moments: int
 ) -> None:
-    env = _env(tmp_path, 0.01)
+    env = subprocess_env(tmp_path, 0.01)
     straight = tmp_path / "straight.h5"
-    assert _solve([*RUN, "-o", str(straight)], _env(tmp_path, 0.0)).returncode == 0
+    assert _solve([*RUN, "-o", str(straight)], subprocess_env(tmp_path, 0.0)).returncode == 0
     expected = read_results(straight)
     delays = np.random.default_rng(20261216).uniform(0.0, 0.4, moments)
     for k, delay_s in enumerate(delays):
@@ -146,7 +122,7 @@ def test_a_second_writer_is_refused_and_named(tmp_path: Path) -> None:
     out = tmp_path / "run.h5"
     args = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), *RUN, "-o", str(out)]
     first = subprocess.Popen(
-        [*args, "--generations", "100000"], env=_env(tmp_path, 0.05),
+        [*args, "--generations", "100000"], env=subprocess_env(tmp_path, 0.05),
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     try:
@@ -154,16 +130,16 @@ def test_a_second_writer_is_refused_and_named(tmp_path: Path) -> None:
         while not (out.exists() and lock_path(out).exists()):
             assert first.poll() is None and time.monotonic() < deadline
             time.sleep(0.01)
-        second = _solve([*RUN, "-o", str(out), "--overwrite"], _env(tmp_path, 0.0))
+        second = _solve([*RUN, "-o", str(out), "--overwrite"], subprocess_env(tmp_path, 0.0))
         assert second.returncode == 2
         assert f"is being written by another hapsmodel process (pid {first.pid})" in second.stderr
-        resume = _solve(["--resume", str(out)], _env(tmp_path, 0.0))
+        resume = _solve(["--resume", str(out)], subprocess_env(tmp_path, 0.0))
         assert resume.returncode == 2 and f"pid {first.pid}" in resume.stderr
     finally:
         first.send_signal(signal.SIGKILL)
         first.wait(timeout=30)
     assert read_results(out).status == "running"  # the first writer's last checkpoint, intact
-    again = _solve([*RUN, "-o", str(out), "--overwrite"], _env(tmp_path, 0.0))
+    again = _solve([*RUN, "-o", str(out), "--overwrite"], subprocess_env(tmp_path, 0.0))
     assert again.returncode == 0, again.stderr  # a killed holder's lock is gone
     assert _leftovers(tmp_path) == []
 
