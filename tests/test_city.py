@@ -293,7 +293,7 @@ def _valid_collection() -> dict:
             ),
             {},
             DataFileError,
-            ["no buildings left", "1 unknown height (-9999)", "height_field"],
+            ["no buildings left", "1 unknown height (-9999)", "height_field", "--height-unit"],
         ),
         (
             _valid_collection(),
@@ -538,6 +538,25 @@ def test_synthetic_errors() -> None:
         synthetic_city("calgary_like", 151.0, 51.0)
     with pytest.raises(InvalidInputError, match="extent_m"):
         synthetic_city("calgary_like", 51.05, -114.07, extent_m=50.0)
+    for seed in (-1, 2**63, 99999999999999999999999, 1.5, True, "1"):
+        with pytest.raises(InvalidInputError, match="is not a whole number from 0 to 922337"):
+            synthetic_city("calgary_like", 51.05, -114.07, seed=seed)  # type: ignore[arg-type]
+    assert synthetic_city("calgary_like", 51.05, -114.07, seed=np.int64(2**63 - 1)).n_buildings
+
+
+def test_loaders_check_their_options_before_reading_anything(tmp_path: Path) -> None:
+    """The spec's validation runs each loader's check: no file is read, no city is built."""
+    missing = str(tmp_path / "never-read.geojson")
+    cases = [
+        (BuildSpec(buildings=missing, height_unit="feet"), "unknown height_unit 'feet'"),
+        (BuildSpec(buildings=missing, base_unit="yd"), "unknown base_unit 'yd'"),
+        (BuildSpec(synthetic="paris_like", center=(48.85, 2.35)), "unknown synthetic city"),
+        (BuildSpec(synthetic="calgary_like", center=(51.0, -114.0), seed=-2), "seed -2 is not"),
+        (BuildSpec(synthetic="calgary_like", center=(51.0, -114.0), city_extent_m=50.0), "small"),
+    ]
+    for spec, pattern in cases:
+        with pytest.raises(InvalidInputError, match=pattern):
+            replace(spec, nominal_gps=True).validate()
 
 
 def test_synthetic_streets_are_grid_centre_lines() -> None:

@@ -185,7 +185,8 @@ def _no_buildings_error(path: Path, n_features: int, skipped: Counter[str]) -> D
     reasons = ", ".join(f"{n} {why}" for why, n in sorted_counts(skipped).items())
     return DataFileError(
         f"no buildings left in {path}: all {n_features} features were skipped ({reasons}); "
-        "check height_field, height_unit and min_height_m"
+        "check the height property and its unit (height_field and height_unit in [city], "
+        "--height-field and --height-unit)"
     )
 
 
@@ -307,6 +308,12 @@ def _load_spec_options(path: str, options: CityOptions) -> City:
     )
 
 
+def _check_spec_options(_path: str, options: CityOptions) -> None:
+    """Refuse an unknown height or base unit before the file is read."""
+    _unit_scale(options["height_unit"], "height_unit")
+    _unit_scale(options["base_unit"] or options["height_unit"], "base_unit")
+
+
 register_city_loader(
     CityLoader(
         name="geojson",
@@ -315,5 +322,6 @@ register_city_loader(
         option="--buildings FILE.geojson",
         load=_load_spec_options,
         suffixes=(".geojson", ".json"),
+        check=_check_spec_options,
     )
 )

@@ -73,6 +73,10 @@ class CityLoader:
     suffixes : tuple of str
         Lower-case file suffixes (``".geojson"``, ``".osm.pbf"``) of the ``buildings`` files this
         loader reads; empty for a source that reads no file of that key (``synthetic``).
+    check : callable, optional
+        ``check(source, options)``: raise :class:`~hapsmodel.exceptions.InvalidInputError` for
+        a source or option value that :attr:`load` would refuse, without reading any file. The
+        build spec calls it when it is validated, so a bad value fails before any work.
     """
 
     name: str
@@ -82,6 +86,7 @@ class CityLoader:
     load: Callable[[str, CityOptions], City]
     needs_center: bool = False
     suffixes: tuple[str, ...] = ()
+    check: Callable[[str, CityOptions], None] | None = None
 
 
 _LOADERS: dict[str, CityLoader] = {}

@@ -7,6 +7,7 @@ section (``--synthetic PRESET``), placed at its ``center`` with its ``seed`` and
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +21,16 @@ from hapsmodel.cities.frame import check_origin
 from hapsmodel.cities.registry import CityLoader, CityOptions, register_city_loader
 from hapsmodel.exceptions import InvalidInputError
 
-__all__ = ["SYNTHETIC_PRESETS", "SyntheticPreset", "synthetic_city", "synthetic_preset"]
+__all__ = [
+    "MAX_SEED",
+    "SYNTHETIC_PRESETS",
+    "SyntheticPreset",
+    "synthetic_city",
+    "synthetic_preset",
+]
+
+MAX_SEED = 2**63 - 1
+"""Largest seed of a synthetic city (seeds are whole numbers from 0 to 2**63 - 1)."""
 
 
 @dataclass(frozen=True)
@@ -116,6 +126,37 @@ def synthetic_preset(name: str) -> SyntheticPreset:
     return _PRESETS[name]
 
 
+def _check_seed(seed: object) -> int:
+    """``seed`` as an int, checked to be a whole number in ``[0, MAX_SEED]``.
+
+    Raises
+    ------
+    InvalidInputError
+        If it is not a whole number (booleans are not) or lies outside the range.
+    """
+    if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+        if 0 <= int(seed) <= MAX_SEED:
+            return int(seed)
+    raise InvalidInputError(
+        f"synthetic city seed {seed!r} is not a whole number from 0 to {MAX_SEED} "
+        "(2**63 - 1); pass e.g. --seed 1 (seed = 1 in [city])"
+    )
+
+
+def _checked_extent_m(spec: SyntheticPreset, extent_m: float | None) -> float:
+    """The side of the city: the preset's by default, else ``extent_m`` if one block fits."""
+    extent_m = spec.extent_m if extent_m is None else float(extent_m)
+    minimum_m = max(spec.block_east_m, spec.block_north_m) + 2.0 * max(
+        spec.avenue_width_m[1], spec.street_width_m[1]
+    )
+    if not extent_m >= minimum_m:
+        raise InvalidInputError(
+            f"extent_m {extent_m} is too small for preset {spec.name!r}; give at least "
+            f"{minimum_m:.0f} m so that one block fits between streets"
+        )
+    return extent_m
+
+
 def _street_axis(
     rng: np.random.Generator, block_m: float, width_m: tuple[float, float], extent_m: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -198,7 +239,8 @@ def synthetic_city(
     center_lat_deg, center_lon_deg : float
         Where the centre of the footprints' bounding box lies (the ENU origin, at 0 m).
     seed : int
-        Random seed; the same seed gives identical footprints and heights.
+        Random seed, from 0 to :data:`MAX_SEED`; the same seed gives identical footprints and
+        heights.
     extent_m : float, optional
         Approximate side of the square area covered (default: the preset's).
 
@@ -209,16 +251,8 @@ def synthetic_city(
     """
     spec = synthetic_preset(preset)
     origin = check_origin((center_lat_deg, center_lon_deg, 0.0))
-    extent_m = spec.extent_m if extent_m is None else float(extent_m)
-    minimum_m = max(spec.block_east_m, spec.block_north_m) + 2.0 * max(
-        spec.avenue_width_m[1], spec.street_width_m[1]
-    )
-    if not extent_m >= minimum_m:
-        raise InvalidInputError(
-            f"extent_m {extent_m} is too small for preset {preset!r}; give at least "
-            f"{minimum_m:.0f} m so that one block fits between streets"
-        )
-    rng = np.random.default_rng(seed)
+    extent_m = _checked_extent_m(spec, extent_m)
+    rng = np.random.default_rng(_check_seed(seed))
     x_centres, x_widths = _street_axis(rng, spec.block_east_m, spec.avenue_width_m, extent_m)
     y_centres, y_widths = _street_axis(rng, spec.block_north_m, spec.street_width_m, extent_m)
     footprints, heights = [], []
@@ -259,6 +293,12 @@ def _load_spec_options(preset: str, options: CityOptions) -> City:
     )
 
 
+def _check_spec_options(preset: str, options: CityOptions) -> None:
+    """Refuse an unknown preset, a bad seed or a too small extent before the city is built."""
+    _checked_extent_m(synthetic_preset(preset), options["city_extent_m"])
+    _check_seed(options["seed"])
+
+
 register_city_loader(
     CityLoader(
         name="synthetic",
@@ -267,5 +307,6 @@ register_city_loader(
         option="--synthetic PRESET",
         load=_load_spec_options,
         needs_center=True,
+        check=_check_spec_options,
     )
 )
