@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,8 @@ from numpy.typing import NDArray
 from hapsmodel import geodesy, orbits, receivers, visibility
 from hapsmodel._version import __version__
 from hapsmodel.cities import City
-from hapsmodel.exceptions import GeometryError
+from hapsmodel.exceptions import DataFileError, GeometryError
+from hapsmodel.files.hdf5 import remove_stale_temp_files
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import CityMeshData, Scenario
 from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
@@ -91,14 +93,27 @@ def _mask_key(mesh: CityMeshData, rx_enu: NDArray) -> str:
 
 
 def _save_checkpoint(path: Path, key: str, masks: NDArray, done: int) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.close(fd)
+    """Write the first ``done`` masks to ``path`` atomically (a temporary file, then a rename).
+
+    Raises
+    ------
+    DataFileError
+        If the folder refuses the write (permissions, free space).
+    """
+    tmp = None
     try:
-        with open(tmp, "wb") as fh:
+        prefix = f".{path.name}.{os.getpid()}-"  # named as files.hdf5 names its temp files
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
             np.savez(fh, key=np.array(key), masks=masks[:done], done=np.array(done))
         os.replace(tmp, path)
+    except OSError as err:
+        raise DataFileError(
+            f"cannot write the skyline-mask checkpoint {path} ({err.strerror or err}); check "
+            f"the free space and the write permission of {path.parent}"
+        ) from None
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
 
 
@@ -107,10 +122,11 @@ def _load_checkpoint(path: Path | None, key: str, n: int) -> NDArray | None:
         return None
     try:
         with np.load(path, allow_pickle=False) as data:
-            if str(data["key"]) != key or int(data["done"]) > n:
+            masks = np.array(data["masks"])
+            if str(data["key"]) != key or int(data["done"]) != len(masks) or len(masks) > n:
                 return None
-            return np.array(data["masks"])
-    except (OSError, ValueError, KeyError):
+            return masks
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None  # a damaged checkpoint is simply recomputed
 
 
@@ -122,6 +138,8 @@ def trace_masks(
 ) -> NDArray[np.float64]:
     """Skyline masks of all receivers, resumable through an optional checkpoint file."""
     key = _mask_key(mesh, rx_enu)
+    if checkpoint is not None:
+        remove_stale_temp_files(checkpoint)  # left by a checkpoint write that was killed
     masks = np.empty((len(rx_enu), visibility.N_AZIMUTH_BINS))
     done_masks = _load_checkpoint(checkpoint, key, len(rx_enu))
     done = 0 if done_masks is None else len(done_masks)
@@ -137,8 +155,8 @@ def trace_masks(
             _save_checkpoint(checkpoint, key, masks, stop)
         if progress is not None:
             progress("ray tracing skyline masks", stop - start, len(rx_enu))
-    if checkpoint is not None and checkpoint.exists():
-        checkpoint.unlink()
+    if checkpoint is not None:
+        checkpoint.unlink(missing_ok=True)
     return masks
 
 
@@ -165,8 +183,9 @@ def _orbits(spec: BuildSpec) -> tuple[orbits.OrbitSet, str]:
     epochs = orbits.epoch_grid(spec.start, spec.step_s, spec.epoch_count)
     if spec.nominal_gps:
         return orbits.nominal_gps_positions(epochs), "nominal 24-slot GPS (SPS PS)"
+    orbit_set = orbits.tle_positions(spec.tle, epochs)  # reads and checks the file first
     digest = hashlib.sha256(Path(spec.tle).read_bytes()).hexdigest()
-    return orbits.tle_positions(spec.tle, epochs), f"TLE {Path(spec.tle).name} sha256 {digest}"
+    return orbit_set, f"TLE {Path(spec.tle).name} sha256 {digest}"
 
 
 def build_scenario(
@@ -182,7 +201,7 @@ def build_scenario(
     checkpoint : Path, optional
         File where finished skyline masks are saved as tracing goes, and resumed from.
     """
-    spec.validate()
+    spec.validate().check_files()  # every value and input file, before any work
     errors = preset(spec.errors)
     orbit_set, orbit_source = _orbits(spec)  # fail fast on bad orbit input, before tracing
     city = _load_city(spec)

@@ -3,18 +3,29 @@
 A spec file has a top-level ``name`` and the sections ``[city]``, ``[receivers]``,
 ``[orbits]``, ``[errors]`` and ``[settings]`` (``docs/scenarios.md`` lists every key).
 Relative paths in a spec file are relative to the file's own folder.
+
+Every value is checked before any work: :func:`load_spec` refuses a value of the wrong type
+naming the file, the key, what was expected and an example, and :meth:`BuildSpec.validate`
+checks the types, ranges and consistency of the whole spec, the ``[settings]`` by the rules the
+scenario file is written with (:mod:`hapsmodel.files.scenario_schema`).
 """
 
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import tomllib
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args, get_origin, get_type_hints
 
 from hapsmodel.cities import CITY_FILE_FIELD, CityLoader, CityOptions, city_loaders, loader_for_file
 from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.files.hdf5 import FormatError
+from hapsmodel.files.scenario_schema import _check_settings as check_settings_rules
+from hapsmodel.files.scenario_schema import settings_from
+from hapsmodel.orbits import epoch_grid
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Settings
 
@@ -22,6 +33,7 @@ __all__ = ["BuildSpec", "load_spec"]
 
 _RECEIVER_SOURCES = ("grid", "osm", "sites")
 _PATH_FIELDS = ("buildings", "osm", "sites", "tle")
+_FILE_LABELS = {"buildings": "buildings", "osm": "OpenStreetMap", "sites": "sites", "tle": "TLE"}
 
 # spec-file section -> {key in the file: BuildSpec field}
 _SECTIONS: dict[str, dict[str, str]] = {
@@ -56,6 +68,45 @@ _SECTIONS: dict[str, dict[str, str]] = {
         "count": "epoch_count",
     },
     "errors": {"preset": "errors"},
+}
+
+# BuildSpec field -> (section, key in the file)
+_KEYS = {name: (section, key) for section, keys in _SECTIONS.items() for key, name in keys.items()}
+
+# BuildSpec fields that `hapsmodel build` has an option for -> the option
+_OPTIONS = {
+    name: "--" + name.replace("_", "-")
+    for name in (
+        "name buildings height_field height_unit base_field base_unit osm synthetic center seed "
+        "city_extent_m receivers grid_spacing_m receiver_extent_m antenna_height_m sites tle "
+        "nominal_gps start errors skyline_threshold_deg"
+    ).split()
+} | {"n_worst": "--worst"}
+
+# TOML examples of the keys whose default is no example (none, or false)
+_EXAMPLES = {
+    "buildings": '"city.geojson"',
+    "base_field": '"ground_elevation"',
+    "osm": '"city.osm.pbf"',
+    "synthetic": '"manhattan_like"',
+    "center": "[40.7063, -74.0093]",
+    "city_extent_m": "600.0",
+    "street_spacing_m": "10.0",
+    "receiver_extent_m": "250.0",
+    "sites": '"sites.csv"',
+    "site_id_column": '"site_id"',
+    "tle": '"gps-ops.txt"',
+    "nominal_gps": "true",
+}
+
+_POSITIVE = ("city_extent_m", "grid_spacing_m", "street_spacing_m", "receiver_extent_m")
+_MAX_EPOCHS = 100_000
+_KIND_TEXT = {
+    "str": "a string",
+    "float": "a number",
+    "int": "a whole number",
+    "bool": "true or false",
+    "latlon": "[latitude, longitude] in degrees",
 }
 
 
@@ -136,15 +187,35 @@ class BuildSpec:
         return {name: getattr(self, name) for name in _SECTIONS["city"].values()}
 
     def validate(self) -> BuildSpec:
-        """Check options that do not need any file; returns self."""
+        """Check every value that needs no file (types, ranges, settings); returns self.
+
+        Raises
+        ------
+        InvalidInputError
+            Naming the value, its key and option, and the fix.
+        """
+        for name in self.field_names():
+            if name != "settings":
+                _check_type(name, getattr(self, name), f"build value {name}")
+        self._check_city()
+        self._check_receivers()
+        self._check_orbits()
+        preset(self.errors)  # raises on an unknown preset name
+        _check_settings(self.settings, self.epoch_count)
+        return self
+
+    def _check_city(self) -> None:
         city_loader = self.city_loader()
-        if self.center is not None and not -90.0 <= self.center[0] <= 90.0:
-            raise InvalidInputError(
-                f"center latitude {self.center[0]} is outside [-90, 90]; pass --center LAT,LON "
-                "with latitude first, in degrees"
-            )
+        if self.center is not None:
+            _check_center(self.center)
         if city_loader.needs_center and self.center is None:
             raise InvalidInputError(f"a {city_loader.name} city needs --center LAT,LON")
+        for name in _POSITIVE:
+            _check_positive(name, getattr(self, name))
+        if city_loader.check is not None:
+            city_loader.check(self.city_source(), self.city_options())
+
+    def _check_receivers(self) -> None:
         if self.receivers not in _RECEIVER_SOURCES:
             raise InvalidInputError(
                 f"unknown receiver source {self.receivers!r}; choose one of "
@@ -152,11 +223,51 @@ class BuildSpec:
             )
         if self.receivers == "sites" and not self.sites:
             raise InvalidInputError("--receivers sites needs a sites CSV file (sites = ...)")
+        if not (math.isfinite(self.antenna_height_m) and self.antenna_height_m >= 0.0):
+            raise InvalidInputError(
+                f"the antenna height must be a finite number >= 0 m, got "
+                f"{self.antenna_height_m} ({_spelling('antenna_height_m')}); e.g. 1.5"
+            )
+
+    def _check_orbits(self) -> None:
         if (self.tle is None) == (not self.nominal_gps):
             raise InvalidInputError("give exactly one orbit source: --tle FILE or --nominal-gps")
-        if self.grid_spacing_m <= 0.0:
-            raise InvalidInputError(f"grid spacing must be > 0 m, got {self.grid_spacing_m}")
-        preset(self.errors)  # raises on an unknown preset name
+        if self.epoch_count > _MAX_EPOCHS:
+            raise InvalidInputError(
+                f"{self.epoch_count} epochs is more than the {_MAX_EPOCHS} a build computes; "
+                f"lower count in [orbits] (97 at step_s = 900 covers one day)"
+            )
+        epoch_grid(self.start, self.step_s, self.epoch_count)  # raises on a bad start/step/count
+
+    def input_files(self) -> dict[str, str]:
+        """The files the build reads, by field: the city file, the sites CSV, the TLE file."""
+        files = {}
+        key = self._city_key()
+        if key in _PATH_FIELDS:
+            files[key] = self.city_source()
+        if self.receivers == "sites" and self.sites:
+            files["sites"] = self.sites
+        if self.tle is not None and not self.nominal_gps:
+            files["tle"] = self.tle
+        return files
+
+    def check_files(self) -> BuildSpec:
+        """Check that every file the build reads exists (before any work); returns self.
+
+        Raises
+        ------
+        DataFileError
+            Naming the file where it is expected (resolved) and how to give another.
+        """
+        for name, value in self.input_files().items():
+            path = Path(value).resolve()
+            if not path.is_file():
+                state = "is a directory, not a file" if path.is_dir() else "does not exist"
+                raise DataFileError(
+                    f"{_FILE_LABELS[name]} file {path} {state}; put the file there (docs/"
+                    "scenarios.md, 'Real data', says where the shipped specs' data comes from) "
+                    f"or pass another path with {_spelling(name)}"
+                )
         return self
 
     def to_json(self) -> str:
@@ -168,9 +279,8 @@ class BuildSpec:
         """Names of the spec's fields (the keys a spec file may set)."""
         return tuple(f.name for f in fields(cls))
 
-    def with_options(self, **options: Any) -> BuildSpec:
-        """A copy with the given (non-None) options replacing the spec's values."""
-        return replace(self, **{k: v for k, v in options.items() if v is not None})
+
+_HINTS = get_type_hints(BuildSpec)
 
 
 def _either(words: list[str]) -> str:
@@ -178,18 +288,133 @@ def _either(words: list[str]) -> str:
     return f"{', '.join(words[:-1])} or {words[-1]}" if len(words) > 1 else words[0]
 
 
+def _spelling(name: str) -> str:
+    """How a user sets BuildSpec field ``name``: its option and its spec-file key."""
+    section, key = _KEYS.get(name, ("settings", name))
+    option = f"{_OPTIONS[name]} or " if name in _OPTIONS else ""
+    return f"{option}{key} in [{section}]"
+
+
+def _kind(name: str) -> tuple[str, bool]:
+    """The value kind of BuildSpec field ``name`` (a key of ``_KIND_TEXT``), and if None is ok."""
+    hint = _HINTS[name]
+    args = [arg for arg in get_args(hint) if arg is not type(None)] or [hint]
+    base = get_origin(args[0]) or args[0]
+    kinds = {str: "str", float: "float", int: "int", bool: "bool", tuple: "latlon"}
+    return kinds[base], type(None) in get_args(hint)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_kind(value: Any, kind: str) -> bool:
+    """Whether ``value`` is of the value kind ``kind`` (booleans are not numbers)."""
+    if kind == "latlon":
+        return isinstance(value, list | tuple) and len(value) == 2 and all(map(_is_number, value))
+    if kind == "int":
+        return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+    if kind == "float":
+        return _is_number(value)
+    return isinstance(value, str if kind == "str" else bool)
+
+
+def _toml(value: Any) -> str:
+    """``value`` written as in a TOML file."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+    return str(value)
+
+
+def _example(name: str, key: str) -> str:
+    default = BuildSpec.__dataclass_fields__[name].default
+    return f"{key} = {_EXAMPLES.get(name) or _toml(default)}"
+
+
+def _check_type(name: str, value: Any, where: str, key: str | None = None) -> None:
+    """Refuse a value of the wrong type for BuildSpec field ``name``, named as ``where``."""
+    kind, optional = _kind(name)
+    if (value is None and optional) or (value is not None and _is_kind(value, kind)):
+        return
+    raise InvalidInputError(
+        f"{where} = {_toml(value)} is not {_KIND_TEXT[kind]}; write e.g. "
+        f"{_example(name, key or name)}"
+    )
+
+
+def _check_positive(name: str, value: float | None) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0.0):
+        raise InvalidInputError(
+            f"{name} must be a finite number > 0 m, got {value} ({_spelling(name)}); e.g. "
+            f"{_EXAMPLES.get(name) or BuildSpec.__dataclass_fields__[name].default}"
+        )
+
+
+def _check_center(center: tuple[float, float]) -> None:
+    lat_deg, lon_deg = center
+    if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+        raise InvalidInputError(
+            f"center {lat_deg}, {lon_deg} is outside latitude [-90, 90] / longitude "
+            "[-180, 180]; pass --center LAT,LON with latitude first, in degrees"
+        )
+
+
+def _check_settings(settings: Settings, epoch_count: int) -> None:
+    """The ``[settings]`` by the scenario file's rules, and no more snapshots than epochs."""
+    if not isinstance(settings, Settings):
+        raise InvalidInputError(f"settings must be a Settings, got {type(settings).__name__}")
+    try:
+        check_settings_rules(settings_from(asdict(settings)))
+    except FormatError as problem:
+        rule = str(problem).removeprefix("/settings ")
+        raise InvalidInputError(
+            f"the build settings {rule}; fix it in the spec's [settings] (--worst and "
+            "--skyline-threshold-deg set n_worst and skyline_threshold_deg)"
+        ) from None
+    if settings.n_worst > epoch_count:
+        raise InvalidInputError(
+            f"{settings.n_worst} worst snapshots (--worst or n_worst in [settings]) are more "
+            f"than the {epoch_count} epochs of the day; pass --worst {epoch_count} or fewer, or "
+            "more epochs (count in [orbits])"
+        )
+
+
+def _settings_values(table: dict[str, Any], path: Path) -> Settings:
+    """``[settings]`` of a spec file as Settings, every key known and of the right type."""
+    valid = {f.name for f in fields(Settings)}
+    unknown = sorted(set(table) - valid)
+    if unknown:
+        raise InvalidInputError(
+            f"spec file {path}: unknown key(s) {', '.join(unknown)} in [settings]; valid "
+            f"keys are {', '.join(sorted(valid))}"
+        )
+    defaults = asdict(Settings())
+    for key, value in table.items():
+        try:
+            settings_from({**defaults, key: value})
+        except FormatError:
+            kind = "a whole number" if isinstance(defaults[key], int) else "a number"
+            raise InvalidInputError(
+                f"spec file {path}: [settings] {key} = {_toml(value)} is not {kind}; write "
+                f"e.g. {key} = {defaults[key]}"
+            ) from None
+    return settings_from({**defaults, **table})
+
+
 def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:
     if not isinstance(table, dict):
-        raise InvalidInputError(f"spec file {path}: [{section}] must be a table of keys")
+        raise InvalidInputError(
+            f"spec file {path}: {section} = {_toml(table)} must be a section; write "
+            f"[{section}] on a line of its own, followed by its keys"
+        )
     if section == "settings":
-        valid = {f.name for f in fields(Settings)}
-        unknown = sorted(set(table) - valid)
-        if unknown:
-            raise InvalidInputError(
-                f"spec file {path}: unknown key(s) {', '.join(unknown)} in [settings]; valid "
-                f"keys are {', '.join(sorted(valid))}"
-            )
-        return {"settings": Settings(**table)}
+        return {"settings": _settings_values(table, path)}
     keys = _SECTIONS[section]
     unknown = sorted(set(table) - set(keys))
     if unknown:
@@ -197,7 +422,10 @@ def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:
             f"spec file {path}: unknown key(s) {', '.join(unknown)} in [{section}]; valid keys "
             f"are {', '.join(keys)}"
         )
-    values = {keys[k]: v for k, v in table.items()}
+    values = {}
+    for key, value in table.items():
+        _check_type(keys[key], value, f"spec file {path}: [{section}] {key}", key)
+        values[keys[key]] = value
     if "center" in values:
         values["center"] = tuple(float(x) for x in values["center"])
     for name in _PATH_FIELDS:
@@ -206,28 +434,55 @@ def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:
     return values
 
 
-def load_spec(path: str | Path) -> BuildSpec:
-    """Read a TOML spec file into a :class:`BuildSpec` (validated)."""
-    path = Path(path)
+def _unknown_section(key: str, path: Path) -> InvalidInputError:
+    home = [section for section, keys in _SECTIONS.items() if key in keys]
+    hint = f" ({key} belongs in [{home[0]}])" if home else ""
+    return InvalidInputError(
+        f"spec file {path}: unknown section or key {key!r}{hint}; the top level holds name "
+        f"and the sections {', '.join([*_SECTIONS, 'settings'])}"
+    )
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
     if not path.is_file():
-        raise DataFileError(f"spec file {path} not found; pass the path of a .toml spec file")
+        state = "is a directory" if path.is_dir() else "not found"
+        raise DataFileError(f"spec file {path} {state}; pass the path of a .toml spec file")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        return tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DataFileError(f"spec file {path} is not valid TOML ({exc}); fix its syntax") from None
+    except OSError as exc:
+        raise DataFileError(f"cannot read spec file {path} ({exc.strerror}); check it") from None
+
+
+def load_spec(path: str | Path, validate: bool = True) -> BuildSpec:
+    """Read a TOML spec file into a :class:`BuildSpec`.
+
+    Parameters
+    ----------
+    path : str or Path
+    validate : bool
+        Also run :meth:`BuildSpec.validate` (the command line validates after applying its
+        options instead, so that an option can complete or correct the file).
+
+    Raises
+    ------
+    DataFileError
+        If the file is missing or not TOML.
+    InvalidInputError
+        For an unknown section or key, or a value of the wrong type (naming the file, the key,
+        what was expected and an example); with ``validate``, for any value ``validate``
+        refuses.
+    """
+    path = Path(path)
     values: dict[str, Any] = {}
-    for key, table in data.items():
+    for key, table in _read_toml(path).items():
         if key == "name":
-            values["name"] = str(table)
+            _check_type("name", table, f"spec file {path}: name")
+            values["name"] = table
         elif key in _SECTIONS or key == "settings":
             values.update(_section_values(key, table, path))
         else:
-            raise InvalidInputError(
-                f"spec file {path}: unknown section {key!r}; use name and the sections "
-                f"{', '.join([*_SECTIONS, 'settings'])}"
-            )
-    try:
-        spec = BuildSpec(**values)
-    except TypeError as exc:
-        raise InvalidInputError(f"spec file {path}: {exc}") from None
-    return spec.validate()
+            raise _unknown_section(key, path)
+    spec = BuildSpec(**values)
+    return spec.validate() if validate else spec

@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 from hapsmodel.cli import main
+from hapsmodel.cli.build import build as build_command
+from hapsmodel.spec import _OPTIONS
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_H5 = REPO / "scenarios" / "demo.h5"
@@ -221,3 +223,22 @@ def test_build_from_openstreetmap_with_street_receivers(
     assert summary["name"] == "helsinki" and summary["city"]["buildings"] == 446
     assert summary["receivers"] > 5000 and 0 < summary["roi_receivers"] < 500
     assert "height from building:levels: 138" in summary["city"]["report"]
+
+
+def test_messages_name_options_the_build_command_has() -> None:
+    """The options spec messages suggest (``--worst`` for ``n_worst``, ...) all exist."""
+    flags = {flag for param in build_command.params for flag in param.opts}
+    assert set(_OPTIONS.values()) <= flags, set(_OPTIONS.values()) - flags
+
+
+def test_a_spec_without_an_orbit_source_is_completed_by_an_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = tmp_path / "town.toml"
+    spec.write_text('[city]\nsynthetic = "calgary_like"\ncenter = [51.047, -114.066]\n')
+    out = tmp_path / "town.h5"
+    args = ["build", str(spec), "--city-extent-m", "300", "--grid-spacing-m", "20"]
+    code, _, err = _run(capsys, *args, "-o", str(out))
+    assert code == 2 and "give exactly one orbit source" in err and not out.exists()
+    code, _, err = _run(capsys, *args, "--nominal-gps", "-o", str(out))
+    assert code == 0 and out.exists(), err

@@ -11,7 +11,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from hapsmodel.build import build_scenario
 from hapsmodel.cities import city_loaders
-from hapsmodel.cli.common import check_output, stderr_console
+from hapsmodel.cli.common import (
+    check_not_input,
+    check_output,
+    check_writable_folder,
+    stderr_console,
+)
+from hapsmodel.exceptions import HapsmodelError
+from hapsmodel.files.lock import exclusive_lock
+from hapsmodel.scenario import Scenario
 from hapsmodel.spec import BuildSpec, load_spec
 from hapsmodel.summaries import format_scenario_summary, scenario_summary
 
@@ -92,8 +100,9 @@ _SETTINGS_OPTIONS = ("skyline_threshold_deg", "n_worst")
 
 
 def _spec_from(spec_file: str | None, options: dict[str, Any]) -> BuildSpec:
-    """The spec file's values (or the defaults), overridden by the options that were given."""
-    spec = load_spec(spec_file) if spec_file else BuildSpec()
+    """The spec file's values (or the defaults), overridden by the options that were given,
+    validated as a whole."""
+    spec = load_spec(spec_file, validate=False) if spec_file else BuildSpec()
     given = {k: v for k, v in options.items() if v is not None}
     settings = {k: given.pop(k) for k in _SETTINGS_OPTIONS if k in given}
     if settings:
@@ -110,14 +119,20 @@ def _spec_from(spec_file: str | None, options: dict[str, Any]) -> BuildSpec:
     return replace(spec, **{**reset, **given}).validate()
 
 
-def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: dict) -> None:
-    """Build, write atomically, print the summary."""
-    spec = _spec_from(spec_file, dict(options))
-    if spec.name == BuildSpec().name:  # no name given: call it after the output file
-        spec = replace(spec, name=output.stem)
+def _check_files(
+    spec_file: str | None, spec: BuildSpec, output: Path, checkpoint: Path, overwrite: bool
+) -> None:
+    """Before any work: neither the output nor the mask checkpoint is an input, the output may
+    be (over)written, the inputs exist."""
     inputs = (spec_file, spec.buildings, spec.osm, spec.sites, spec.tle)
     check_output(output, inputs, overwrite)
-    checkpoint = output.with_name(output.name + ".masks-partial.npz")
+    check_not_input(checkpoint, inputs, role="mask checkpoint")
+    spec.check_files()
+    check_writable_folder(output)
+
+
+def _build_with_progress(spec: BuildSpec, checkpoint: Path) -> Scenario:
+    """Build with a progress bar on stderr that a failed build leaves no trace of."""
     columns = (
         TextColumn("{task.description}"),
         BarColumn(),
@@ -133,7 +148,11 @@ def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: di
             bar.advance(tasks[stage], advance)
 
         try:
-            scenario = build_scenario(spec, progress=progress, checkpoint=checkpoint)
+            return build_scenario(spec, progress=progress, checkpoint=checkpoint)
+        except HapsmodelError:
+            bar.live.transient = True  # erased on a terminal, the error line alone remains
+            bar.console.quiet = not bar.console.is_terminal  # and never printed to a file
+            raise
         except KeyboardInterrupt:
             bar.stop()
             if checkpoint.exists():
@@ -143,7 +162,18 @@ def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: di
                     err=True,
                 )
             raise
-    scenario.save(output)
+
+
+def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: dict) -> None:
+    """Check everything, build, write atomically, print the summary."""
+    spec = _spec_from(spec_file, dict(options))
+    if spec.name == BuildSpec().name:  # no name given: call it after the output file
+        spec = replace(spec, name=output.stem)
+    checkpoint = output.with_name(output.name + ".masks-partial.npz")
+    _check_files(spec_file, spec, output, checkpoint, overwrite)
+    with exclusive_lock(output):  # one build per output: its checkpoint is not shared
+        scenario = _build_with_progress(spec, checkpoint)
+        scenario.save(output)
     click.echo(f"wrote {output}")
     click.echo(format_scenario_summary(scenario_summary(scenario)))
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
@@ -10,14 +12,45 @@ from typing import Any
 import click
 from rich.console import Console
 
-from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.exceptions import DataFileError, InvalidInputError
 
-__all__ = ["check_output", "echo_summary", "stderr_console"]
+__all__ = [
+    "check_not_input",
+    "check_output",
+    "check_writable_folder",
+    "echo_summary",
+    "same_file",
+    "stderr_console",
+]
 
 
 def stderr_console() -> Console:
     """The console progress bars draw on (stderr, so stdout stays the command's output)."""
     return Console(stderr=True)
+
+
+def same_file(a: Path | str, b: Path | str) -> bool:
+    """Whether two paths name one file, however spelled (``./x/../f``, symlinks, hard links)."""
+    a, b = Path(a), Path(b)
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return a.resolve() == b.resolve()
+
+
+def check_not_input(path: Path, inputs: Iterable[Path | str | None], role: str = "output") -> None:
+    """Refuse a file the command writes (its ``role``) that is one of its inputs.
+
+    Raises
+    ------
+    InvalidInputError
+        Naming both spellings of the file.
+    """
+    for given in inputs:
+        if given is not None and same_file(given, path):
+            raise InvalidInputError(
+                f"{role} {path} is one of the command's inputs ({given}); inputs are never "
+                "overwritten, so write somewhere else"
+            )
 
 
 def check_output(
@@ -31,18 +64,35 @@ def check_output(
     InvalidInputError
         Naming the problem and the fix.
     """
-    resolved = output.resolve()
-    for given in inputs:
-        if given is not None and Path(given).resolve() == resolved:
-            raise InvalidInputError(
-                f"output {output} is one of the command's inputs ({given}); write somewhere else"
-            )
+    check_not_input(output, inputs)
     if output.is_dir():
         raise InvalidInputError(f"output {output} is a directory; pass a file name such as x.h5")
     if not output.parent.resolve().is_dir():
         raise InvalidInputError(f"folder {output.parent} does not exist; create it first")
     if output.exists() and not overwrite:
         raise InvalidInputError(f"{output} exists; pass --overwrite to replace it{hint}")
+
+
+def check_writable_folder(output: Path) -> None:
+    """Refuse an output whose folder does not let us create files (read-only, no permission).
+
+    Creates and deletes an empty hidden file there, so the check is the file system's own.
+
+    Raises
+    ------
+    DataFileError
+        Naming the folder, the reason and the fix.
+    """
+    folder = output.parent
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{output.name}.", suffix=".probe")
+    except OSError as err:
+        raise DataFileError(
+            f"cannot write {output}: the folder {folder} does not let us create files "
+            f"({err.strerror or err}); pass an output in a folder you can write to"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def echo_summary(summary: dict[str, Any], as_json: bool, text: Callable[[dict], str]) -> None:
