@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import peb
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.ranging import InformationWeights
 from hapsmodel.sources import source_geometry
 
@@ -55,7 +56,17 @@ def select_worst_epochs(sat_only_peb_m: ArrayLike, count: int) -> NDArray[np.int
 
     Ordered from worst to least bad; ties keep the earlier epoch first. ``+inf`` (an epoch with
     a singular receiver) counts as the worst.
+
+    Raises
+    ------
+    InvalidInputError
+        If ``count`` is not in ``1..len(sat_only_peb_m)`` (never silently fewer).
     """
     peb_m = np.asarray(sat_only_peb_m, float)
+    if not 1 <= int(count) <= peb_m.size:
+        raise InvalidInputError(
+            f"cannot select {count} worst snapshots out of {peb_m.size} epochs; give a count in "
+            f"1..{peb_m.size}"
+        )
     order = np.argsort(-peb_m, kind="stable")
-    return order[: min(int(count), peb_m.size)].astype(np.int64)
+    return order[: int(count)].astype(np.int64)

@@ -23,7 +23,7 @@ from typing import Any, get_args, get_origin, get_type_hints
 from hapsmodel.cities import CITY_FILE_FIELD, CityLoader, CityOptions, city_loaders, loader_for_file
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.hdf5 import FormatError
-from hapsmodel.files.scenario_schema import _check_settings as check_settings_rules
+from hapsmodel.files.scenario_schema import check_settings as check_settings_rules
 from hapsmodel.files.scenario_schema import settings_from
 from hapsmodel.orbits import epoch_grid
 from hapsmodel.ranging import preset

@@ -24,6 +24,8 @@ pytest.importorskip("pymoo")
 from pymoo.indicators.hv import HV
 from pymoo.problems import get_problem
 
+pytestmark = pytest.mark.slow  # ~4.5 minutes on 2 cores: CI runs it with the slow tests
+
 POP, GENERATIONS, EVALUATIONS = 100, 99, 10_000
 SEEDS = range(5)
 RATIO = 0.97

@@ -427,6 +427,7 @@ def _pymoo_problem(name: str):
     return get_problem(name, n_var=11, n_obj=2) if name == "dtlz2" else get_problem(name)
 
 
+@pytest.mark.slow  # ~1.5 minutes on 2 cores: CI runs it with the slow tests
 @pytest.mark.parametrize("name", list(BENCHMARKS))
 def test_hypervolume_against_pymoo_nsga2(name: str) -> None:
     from pymoo.algorithms.moo.nsga2 import NSGA2

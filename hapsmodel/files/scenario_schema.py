@@ -28,6 +28,7 @@ __all__ = [
     "Content",
     "DatasetSpec",
     "check_content",
+    "check_settings",
     "coerce",
     "metadata_from",
     "origin_lla",
@@ -177,7 +178,7 @@ def check_content(content: Content) -> None:
     _check_values(content.arrays, dims)
     _check_finite("/city origin_lla", content.city_origin_lla, allow_inf=False)
     _check_lla("/city origin_lla", content.city_origin_lla[None, :])
-    _check_settings(content.settings)
+    check_settings(content.settings)
     _check_roi(content)
 
 
@@ -284,7 +285,8 @@ def _setting_value(name: str, value: Any, kind: type) -> Any:
     raise FormatError(f"/settings `{name}` is {plain!r}, expected {expected}")
 
 
-def _check_settings(settings: Settings) -> None:
+def check_settings(settings: Settings) -> None:
+    """Every setting finite and within the rules of docs/file-formats.md, else a FormatError."""
     s = settings
     for name, value in asdict(s).items():
         if not math.isfinite(value):
