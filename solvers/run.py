@@ -116,19 +116,24 @@ def solver_options(
         raise InvalidInputError(f"solver(s) named twice: {', '.join(duplicated)}")
     infos = {name: solver_info(name) for name in names}
     per_solver = isinstance(options, Mapping) and bool(options) and set(options) <= set(names)
+    if not per_solver:
+        _check_common(_values(options or {}), infos)
     out: dict[str, SolverOptions] = {}
     for name, info in infos.items():
         given = options.get(name, {}) if per_solver else options or {}  # type: ignore[union-attr]
         if isinstance(given, info.cls.Options):
             out[name] = given
             continue
-        values = given.to_dict() if isinstance(given, SolverOptions) else dict(given)
+        values = _values(given)
         if not per_solver:
-            _check_common(values, infos)
             values = {k: v for k, v in values.items() if k in info.option_names}
         out[name] = make_options(name, **values)
     _check_fair(out)
     return out
+
+
+def _values(given: SolverOptions | Mapping[str, Any]) -> dict[str, Any]:
+    return given.to_dict() if isinstance(given, SolverOptions) else dict(given)
 
 
 def _check_common(values: Mapping[str, Any], infos: Mapping[str, Any]) -> None:
