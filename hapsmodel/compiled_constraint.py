@@ -162,11 +162,30 @@ def _function_name(name: str) -> str:
     return "g_" + (re.sub(r"[^0-9A-Za-z]+", "_", name).strip("_") or "constraint")
 
 
+def _constant_for_count(
+    result: ca.SX, name: str, n: int
+) -> tuple[ca.Function, NDArray[np.bool_]]:
+    """A configuration rule that CasADi folds to a constant for ``n`` HAPS (e.g. a spread of
+    one HAPS): always satisfied (``g = 0``), or refused when it can never hold."""
+    if not np.all(np.asarray(ca.DM(result)) != 0):
+        raise InvalidInputError(
+            f"constraint '{name}' can never hold with {n} HAPS (it is the constant comparison "
+            f"{result} for that count); exclude the count with n_haps=(n_min, n_max)"
+        )
+    P = ca.SX.sym("P", 3, n)
+    return ca.Function(_function_name(name), [P], [ca.SX.zeros(1)], ["P"], ["g"]), np.zeros(
+        1, dtype=bool
+    )
+
+
 def _build(
     fn: Callable[..., Any], kind: str, name: str, n: int
 ) -> tuple[ca.Function, NDArray[np.bool_]]:
     args = _symbols(kind, n)
-    g, equality = _decompose(_call(fn, args, kind, name), kind, name)
+    result = _call(fn, args, kind, name)
+    if kind == "configuration" and isinstance(result, ca.SX) and result.is_constant():
+        return _constant_for_count(result, name, n)
+    g, equality = _decompose(result, kind, name)
     if not ca.depends_on(g, ca.vertcat(*[ca.vec(a) for a in args])):
         raise InvalidInputError(
             f"constraint '{name}' compares constants; it must depend on its arguments "

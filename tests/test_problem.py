@@ -173,9 +173,9 @@ def test_evaluate_reports_violations_and_bad_haps(capsys: pytest.CaptureFixture[
 
 def test_configuration_constraints_apply_to_the_whole_configuration(demo: hm.Scenario) -> None:
     """A constraint on all HAPS at once (every HAPS within 60 km of the first), checked against
-    the same rule computed directly with numpy, for configurations of 2 to 4 HAPS (for one
-    HAPS the rule is a constant, which the compiler refuses)."""
-    prob = hm.PlacementProblem(demo, n_haps=(2, 4))
+    the same rule computed directly with numpy, for configurations of 1 to 4 HAPS (for one
+    HAPS CasADi folds the rule to the constant True: always satisfied)."""
+    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
     limit_m = 60e3
 
     def spread_m(P: ca.SX) -> ca.SX:
@@ -185,15 +185,18 @@ def test_configuration_constraints_apply_to_the_whole_configuration(demo: hm.Sce
     rng = np.random.default_rng(5)
     configurations = [
         prob.haps_at(rng.uniform(0, 360, n), rng.uniform(15, 89, n), rng.uniform(18e3, 22e3, n))
-        for n in (2, 2, 3, 4, 4, 3)
+        for n in (1, 2, 3, 4, 4, 3)
     ]
     ev = prob.evaluate(configurations)
     for c, amount in zip(configurations, ev.violations["spread"], strict=True):
         expected = max(0.0, np.linalg.norm(c - c[0], axis=1).max() - limit_m)
         assert amount == pytest.approx(expected, abs=1e-6)
         assert prob.violations(c)["spread"] == pytest.approx(expected, abs=1e-6)
-    assert (ev.violations["spread"] == 0).any() and (ev.violations["spread"] > 0).any()
+    assert ev.violations["spread"][0] == 0.0 and (ev.violations["spread"] > 0).any()
     assert np.array_equal(ev.feasible, ev.total_violation == 0)
+    never = hm.PlacementProblem(demo, n_haps=(1, 4))
+    with pytest.raises(InvalidInputError, match=r"can never hold with 1 HAPS.*n_haps"):
+        never.subject_to_configuration(lambda P: spread_m(P) >= 1.0, name="apart")
 
 
 def test_evaluate_normalizes_azimuth_and_hints_at_kilometres(
