@@ -227,6 +227,17 @@ class ResultFile:
     results: dict[str, Result]
     has_state: dict[str, bool]
 
+    def checkpoint(self) -> Checkpoint:
+        """The run as :func:`hapsmodel.solvers.run` continues it (the solver states read from
+        the file).
+
+        Raises
+        ------
+        DataFileError
+            If the file holds no checkpoint state for one of its solvers.
+        """
+        return Checkpoint(self.results, read_states(self.path), self.status)
+
 
 @dataclass(frozen=True)
 class Checkpoint:
@@ -255,8 +266,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     DataFileError
         If the file is unreadable or holds no checkpoint state for one of its solvers.
     """
-    run = read_results(path)
-    return Checkpoint(run.results, read_states(path), run.status)
+    return read_results(path).checkpoint()
 
 
 def problem_settings(problem: PlacementProblem) -> dict[str, Any]:

@@ -287,11 +287,14 @@ class _Run:
             if on_step is not None:
                 on_step(solver, entry)
 
+    def results(self) -> dict[str, Result]:
+        """The Result of every solver now."""
+        return {name: self._result(name, solver) for name, solver in self.solvers.items()}
+
     def checkpoint(self, status: str) -> Checkpoint:
         """Results and states of every solver now."""
-        results = {name: self._result(name, solver) for name, solver in self.solvers.items()}
         states = {name: solver.get_state() for name, solver in self.solvers.items()}
-        return Checkpoint(results, states, status)
+        return Checkpoint(self.results(), states, status)
 
     def _result(self, name: str, solver: Solver) -> Result:
         X, counts, F, CV = solver.front()
@@ -405,6 +408,7 @@ def run(
     opts = solver_options(names, options)
     check_memory(opts, search)
     every = whole_number("checkpoint_every", checkpoint_every, 0)
+    periodic = every if on_checkpoint is not None else 0  # no periodic work without a receiver
     if warm_start is not None:
         refusing = [n for n in opts if not solver_info(n).accepts_warm_start]
         if refusing:
@@ -415,14 +419,15 @@ def run(
     loop = _Run(search, opts)
 
     def save(status: str) -> dict[str, Result]:
+        if on_checkpoint is None:  # nobody keeps the states: make only the results
+            return loop.results()
         checkpoint = loop.checkpoint(status)
-        if on_checkpoint is not None:
-            on_checkpoint(checkpoint)
+        on_checkpoint(checkpoint)
         return checkpoint.results
 
     if resume is None:
         loop.start(warm_start)
-        if every:
+        if periodic:
             save("running")
     else:
         loop.restore(resume)
@@ -430,7 +435,7 @@ def run(
         loop.round(on_step)
         if should_stop is not None and should_stop() and not loop.done:
             return save("interrupted")
-        if every and loop.generation % every == 0 and not loop.done:
+        if periodic and loop.generation % periodic == 0 and not loop.done:
             save("running")
     return save("completed")
 

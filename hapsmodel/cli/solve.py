@@ -24,7 +24,6 @@ from hapsmodel.cli.common import check_output, stderr_console
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.lock import exclusive_locks
-from hapsmodel.files.result_file import read_states
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.ranging import preset
 from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
@@ -124,7 +123,7 @@ def _plan_resume(
     output = output or resume
     if output.resolve() != resume.resolve():
         check_output(output, [scenario_path, resume], overwrite)
-    checkpoint = Checkpoint(recorded.results, read_states(resume), recorded.status)
+    checkpoint = recorded.checkpoint()
     check_resumable(checkpoint, options)
     return _Plan(scenario_path, problem, recorded.solvers, options, output, every, checkpoint)
 
