@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _problems import zdt1
 
 from hapsmodel.cli import main
 from hapsmodel.result import read_results
@@ -64,3 +65,26 @@ def test_seeded_demo_solve_reproduces_the_pinned_pareto_sets(tmp_path: Path) -> 
         assert result.n_evaluations == 16 * 7 and result.status == "completed"
         assert result.elite.n_haps == elite_count and result.elite.meets_threshold
         np.testing.assert_allclose(np.nansum(result.X), chart_sum, rtol=1e-9)
+
+
+ZDT1_PINNED = {
+    "asdnsga2": (40, 23.759699259609988, 15.97463729111869, 22.566387181511192),
+    "nsga3": (39, 21.12155276997302, 13.643669491348506, 23.294569396873353),
+    "mopso": (40, 17.55303685974244, 16.388243846682492, 17.615152613802284),
+}
+"""Seeded 12-variable ZDT1 runs (population 40, 25 generations, seed 7) written by the code
+before the solvers' sorting and operators were compiled (commit dbc8335): Pareto-set size and
+the sums of the decision variables and of each objective."""
+
+
+def test_seeded_zdt1_runs_reproduce_the_pinned_fronts() -> None:
+    from hapsmodel.solvers.run import run
+    from hapsmodel.solvers.search import ContinuousProblem
+
+    problem = ContinuousProblem(zdt1, np.zeros(12), np.ones(12))
+    results = run(problem, list(ZDT1_PINNED), {"seed": 7, "generations": 25, "pop_size": 40})
+    for name, (size, x_sum, f1_sum, f2_sum) in ZDT1_PINNED.items():
+        result = results[name]
+        assert len(result.F) == size, name
+        np.testing.assert_allclose(np.sum(result.X[:, 0, :]), x_sum, rtol=1e-12)
+        np.testing.assert_allclose(result.F.sum(axis=0), [f1_sum, f2_sum], rtol=1e-12)
