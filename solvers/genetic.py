@@ -21,7 +21,6 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number
 from hapsmodel.solvers.matching import decision_crowding
-from hapsmodel.solvers.operators import variation
 from hapsmodel.solvers.population import (
     PopulationOptions,
     crossover_triggers,
@@ -36,6 +35,7 @@ from hapsmodel.solvers.sorting import (
     special_crowding_distance,
     unique_mask,
 )
+from hapsmodel.solvers.variation import variation
 
 __all__ = [
     "GeneticOptions",

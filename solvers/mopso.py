@@ -109,6 +109,7 @@ from hapsmodel.solvers.swarm import (
     update_archive,
     update_personal_best,
 )
+from hapsmodel.solvers.variation import plan_variation
 
 __all__ = ["MOPSO", "MOPSOOptions"]
 
@@ -290,7 +291,9 @@ class MOPSO(Solver):
         self.X = self.X + self.V
 
     def _mutate(self) -> NDArray[np.bool_]:
-        """Shared-trigger count and block mutation (module step 3).
+        """Shared-trigger count and block mutation (module step 3), the whole swarm at once
+        (:func:`~hapsmodel.solvers.variation.plan_variation` with no crossover; one particle
+        after another when the plan cannot be used, with the same result).
 
         Returns the (P, n_max) mask of the rows that did not come straight from the flight
         (mutated or new blocks).
@@ -298,6 +301,31 @@ class MOPSO(Solver):
         o, p = self.options, self.problem
         lower, upper = self._bounds
         mut = mutation_triggers(o.seed, self.generation + 1, len(self.counts), p.n_max + 1, o.p_m)
+        K = len(self.counts) // 2
+        none = np.zeros(K, dtype=bool)
+        params = (o.eta_c, o.eta_m, 0.0, p.n_min, p.n_max)
+        pairs = np.arange(2 * K).reshape(K, 2)
+        plan = plan_variation(self.X, self.counts, pairs, none, none, mut, params, self.rng)
+        if plan is None or not plan.counts_agree(o.eta_c, o.eta_m, 0.0, p.n_min, p.n_max):
+            return self._mutate_each(mut)
+        resized = plan.children(self.X, o.eta_c, 0.0, lower, upper)
+        plan.words.commit()
+        survived = np.ones(mut[:, 1:].shape, dtype=bool)
+        V = self.V.copy()
+        for i in np.flatnonzero(mut[:, 0]):
+            n_old, n_new = int(self.counts[i]), int(plan.counts[i])
+            v, survived[i, :n_new] = carry_velocity(
+                self.X[i, :n_old], self.V[i, :n_old], resized[i, :n_new]
+            )
+            V[i], V[i, :n_new] = np.nan, v
+        self.X = plan.mutated(resized, o.eta_m, lower, upper)
+        self.V, self.counts = V, plan.counts.copy()
+        return (mut[:, 1:] | ~survived) & self._active(self.counts)
+
+    def _mutate_each(self, mut: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """:meth:`_mutate` one particle after another (the reference the plan reproduces)."""
+        o, p = self.options, self.problem
+        lower, upper = self._bounds
         touched = np.zeros(mut[:, 1:].shape, dtype=bool)
         for i in np.flatnonzero(mut.any(axis=1)):
             n = int(self.counts[i])

@@ -22,7 +22,8 @@ Crossover (:func:`variable_sbx`, :func:`variable_blx`) works in four steps:
 With ``n_min = n_max = 1`` this is plain SBX / BLX-alpha on one real vector. Mutation is
 Deb's bounded polynomial mutation of whole blocks (:func:`polynomial_mutation`) and of the
 count (:func:`mutate_count`). :func:`variation` applies crossover, mutation and the problem's
-repair to a whole mating pool.
+repair to a whole mating pool, pair by pair
+(:mod:`hapsmodel.solvers.variation` does the same for the whole pool at once).
 """
 
 from __future__ import annotations
@@ -36,11 +37,16 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.matching import annd, as_blocks
 
 __all__ = [
+    "blx_values",
+    "check_variation",
     "mutate_count",
+    "pm_values",
     "polynomial_mutation",
+    "sbx_values",
+    "uniform_rows",
     "variable_blx",
     "variable_sbx",
-    "variation",
+    "variation_per_pair",
 ]
 
 _EPS = 1e-14  # parents closer than this in a variable are copied by SBX (Deb's EPS)
@@ -66,19 +72,35 @@ def _sbx(
     rng: np.random.Generator,
     prob_var: float,
 ) -> tuple[NDArray, NDArray]:
+    """Bounded SBX of two equal-shape arrays, drawing its uniforms (see :func:`sbx_values`)."""
+    shape = np.shape(x1)
+    r_do, u, r_swap = rng.random(shape), rng.random(shape), rng.random(shape)
+    return sbx_values(x1, x2, eta, lower, upper, r_do, u, r_swap, prob_var)
+
+
+def sbx_values(
+    x1: ArrayLike,
+    x2: ArrayLike,
+    eta: float,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    r_do: NDArray,
+    u: NDArray,
+    r_swap: NDArray,
+    prob_var: float,
+) -> tuple[NDArray, NDArray]:
     """Bounded SBX (Deb & Agrawal; Deb's NSGA-II code) of two equal-shape real arrays.
 
-    Each variable is recombined with probability ``prob_var`` (and only when the parents
-    differ by more than ``_EPS``), else copied; the two offspring values of a recombined
-    variable are swapped with probability 0.5. Results are clipped to the bounds.
+    Each variable is recombined when its uniform ``r_do <= prob_var`` (and only when the
+    parents differ by more than ``_EPS``), else copied; ``u`` sets the spread and the two
+    offspring values of a recombined variable are swapped when ``r_swap <= 0.5``. Results are
+    clipped to the bounds. Elementwise, so a whole population's pairs can be stacked.
     """
     x1, x2 = np.asarray(x1, float), np.asarray(x2, float)
     lower = np.broadcast_to(np.asarray(lower, float), x1.shape)
     upper = np.broadcast_to(np.asarray(upper, float), x1.shape)
-    shape = x1.shape
-    do = (rng.random(shape) <= prob_var) & (np.abs(x1 - x2) > _EPS)
-    u = rng.random(shape)
-    swap = rng.random(shape) <= 0.5
+    do = (r_do <= prob_var) & (np.abs(x1 - x2) > _EPS)
+    swap = r_swap <= 0.5
     y1, y2 = np.minimum(x1, x2), np.maximum(x1, x2)
     diff = np.where(do, y2 - y1, 1.0)
     expo = 1.0 / (eta + 1.0)
@@ -105,14 +127,35 @@ def _blx(
     upper: ArrayLike,
     rng: np.random.Generator,
 ) -> tuple[NDArray, NDArray]:
-    """BLX-alpha: two independent uniform draws in ``[min - alpha I, max + alpha I]``, clipped."""
+    """BLX-alpha of two equal-shape arrays, drawing its uniforms (see :func:`blx_values`)."""
+    shape = np.shape(x1)
+    r1 = rng.random(shape)
+    return blx_values(x1, x2, alpha, lower, upper, r1, rng.random(shape))
+
+
+def blx_values(
+    x1: ArrayLike,
+    x2: ArrayLike,
+    alpha: float,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    r1: NDArray,
+    r2: NDArray,
+) -> tuple[NDArray, NDArray]:
+    """BLX-alpha: the uniforms ``r1``, ``r2`` placed in ``[min - alpha I, max + alpha I]``,
+    clipped. Elementwise."""
     x1, x2 = np.asarray(x1, float), np.asarray(x2, float)
     lo, hi = np.minimum(x1, x2), np.maximum(x1, x2)
     span = hi - lo
     lo, hi = lo - alpha * span, hi + alpha * span
-    c1 = lo + (hi - lo) * rng.random(x1.shape)
-    c2 = lo + (hi - lo) * rng.random(x1.shape)
+    c1 = lo + (hi - lo) * r1
+    c2 = lo + (hi - lo) * r2
     return np.clip(c1, lower, upper), np.clip(c2, lower, upper)
+
+
+def uniform_rows(lower: NDArray, upper: NDArray, r: NDArray) -> NDArray:
+    """New blocks from uniforms ``r (k, d)``: ``lower + (upper - lower) r``."""
+    return lower + (upper - lower) * r
 
 
 def _resize(
@@ -124,7 +167,7 @@ def _resize(
         keep = np.sort(rng.choice(have, size=n, replace=False))
         return blocks[keep]
     if have < n:
-        new = lower + (upper - lower) * rng.random((n - have, len(lower)))
+        new = uniform_rows(lower, upper, rng.random((n - have, len(lower))))
         return np.vstack([blocks, new])
     return blocks
 
@@ -258,11 +301,16 @@ def variable_blx(
 def _pm(
     y: NDArray, eta: float, lower: NDArray, upper: NDArray, rng: np.random.Generator
 ) -> NDArray:
-    """Deb's bounded polynomial mutation of every entry of ``y`` (bounds broadcast)."""
+    """Polynomial mutation of every entry of ``y``, drawing its uniforms (:func:`pm_values`)."""
+    return pm_values(y, eta, lower, upper, rng.random(y.shape))
+
+
+def pm_values(y: NDArray, eta: float, lower: NDArray, upper: NDArray, u: NDArray) -> NDArray:
+    """Deb's bounded polynomial mutation of every entry of ``y`` with uniforms ``u`` (bounds
+    broadcast). Elementwise."""
     span = upper - lower
     d1 = np.clip((y - lower) / span, 0.0, 1.0)
     d2 = np.clip((upper - y) / span, 0.0, 1.0)
-    u = rng.random(y.shape)
     expo = 1.0 / (eta + 1.0)
     low = (2.0 * u + (1.0 - 2.0 * u) * (1.0 - d1) ** (eta + 1.0)) ** expo - 1.0
     up_u = np.maximum(u - 0.5, 0.0)
@@ -345,8 +393,10 @@ def mutate_count(
 # --------------------------------------------------------------------------- pool
 
 
-def _check_variation(pairs: NDArray, kinds: NDArray, cross: NDArray, mut: NDArray, n_max: int):
-    """Shape checks of :func:`variation` inputs."""
+def check_variation(
+    pairs: NDArray, kinds: NDArray, cross: NDArray, mut: NDArray, n_max: int
+) -> None:
+    """Shape checks of the variation inputs (raises InvalidInputError)."""
     K = len(pairs)
     if pairs.shape != (K, 2) or kinds.shape != (K,) or cross.shape != (K,):
         raise InvalidInputError("pairs must be (K, 2) with kinds and cross of shape (K,)")
@@ -357,7 +407,7 @@ def _check_variation(pairs: NDArray, kinds: NDArray, cross: NDArray, mut: NDArra
         raise InvalidInputError(f"unknown crossover kind(s) {bad}; use 'sbx' or 'blx'")
 
 
-def variation(
+def variation_per_pair(
     X: ArrayLike,
     counts: ArrayLike,
     pairs: ArrayLike,
@@ -370,7 +420,10 @@ def variation(
     rng: np.random.Generator,
     alpha: float = 0.5,
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Offspring of a mating pool: crossover, mutation and repair.
+    """Offspring of a mating pool: crossover, mutation and repair, one pair after another.
+
+    The reference definition; :func:`hapsmodel.solvers.variation.variation` gives the same
+    children (and leaves the generator in the same state) for the whole pool at once.
 
     For pair ``k = (i, j)``: when ``cross[k]`` the parents are recombined with ``kinds[k]``
     (``"sbx"``: :func:`variable_sbx` with ``eta_c``; ``"blx"``: :func:`variable_blx` with
@@ -411,7 +464,7 @@ def variation(
     n_min, n_max = int(problem.n_min), int(problem.n_max)
     lower = np.asarray(problem.block_lower, float)
     upper = np.asarray(problem.block_upper, float)
-    _check_variation(pairs, kinds, cross, mut, n_max)
+    check_variation(pairs, kinds, cross, mut, n_max)
     Xc = np.full((2 * K, n_max, X.shape[2]), np.nan)
     counts_c = np.zeros(2 * K, dtype=np.int64)
     for k, (i, j) in enumerate(pairs):

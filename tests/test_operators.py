@@ -17,10 +17,10 @@ from hapsmodel.solvers.operators import (
     polynomial_mutation,
     variable_blx,
     variable_sbx,
-    variation,
 )
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem
+from hapsmodel.solvers.variation import variation
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 LO2, HI2 = np.zeros(2), np.full(2, 10.0)
