@@ -2,7 +2,10 @@
 
 :func:`project_builtin` is the exact nearest point of the built-in region of one HAPS, in
 closed form and vectorised. :func:`project_configuration` projects a whole configuration,
-adding the user constraints with IPOPT when there are per-HAPS or pair constraints.
+adding the user constraints with IPOPT (:func:`ipopt_projection`, one compiled NLP per HAPS
+count) when there are per-HAPS or pair constraints. :func:`repair_tally` counts the paths of
+the solvers' repair (closed form, batched first-order steps of
+:mod:`hapsmodel.first_order`, IPOPT).
 """
 
 from __future__ import annotations
@@ -18,9 +21,20 @@ from hapsmodel import geodesy
 from hapsmodel.compiled_constraint import FEASIBILITY_TOL
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.first_order import constraint_rows, nudged
 from hapsmodel.region import Region, require_region
 
-__all__ = ["project_builtin", "project_configuration"]
+__all__ = [
+    "REPAIR_PATHS",
+    "ipopt_projection",
+    "project_builtin",
+    "project_configuration",
+    "repair_tally",
+]
+
+REPAIR_PATHS = ("none_needed", "closed_form", "first_order", "ipopt", "unrepaired")
+"""The paths of the search repair (:meth:`hapsmodel.solvers.search.HapsSearchProblem.repair`),
+the keys of :func:`repair_tally`."""
 
 _EL_TOL_DEG = 1e-9  # feasibility tolerances of the candidates, far below FEASIBILITY_TOL
 _ALT_TOL_M = 1e-7
@@ -220,42 +234,26 @@ def _build_solver(constraint_set: ConstraintSet, n: int) -> tuple[Any, NDArray, 
     """IPOPT solver of min sum |p_i - a_i|^2 s.t. all constraints, in km offsets from ``a``."""
     offsets_km = ca.SX.sym("z", 3, n)
     anchor_m = ca.SX.sym("a", 3, n)
-    positions_m = anchor_m + _KM * offsets_km
-    columns = [positions_m[:, i] for i in range(n)]
-    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    values, lower, upper = [], [], []
-    for constraint in constraint_set:
-        if constraint.kind == "haps":
-            calls = [constraint.function_for()(p) for p in columns]
-        elif constraint.kind == "pair":
-            calls = [constraint.function_for()(columns[i], columns[j]) for i, j in pairs]
-        else:
-            calls = [constraint.function_for(n)(positions_m)]
-        lo, hi = constraint.bounds_for(n)
-        values.extend(calls)
-        lower.extend([lo] * len(calls))
-        upper.extend([hi] * len(calls))
-    nlp = {
-        "x": ca.vec(offsets_km),
-        "p": ca.vec(anchor_m),
-        "f": ca.sumsqr(offsets_km),
-        "g": ca.vertcat(*values),
-    }
+    g, lower, upper = constraint_rows(constraint_set, anchor_m + _KM * offsets_km, n)
+    nlp = {"x": ca.vec(offsets_km), "p": ca.vec(anchor_m), "f": ca.sumsqr(offsets_km), "g": g}
     solver = ca.nlpsol(f"project_{n}", "ipopt", nlp, _IPOPT_OPTIONS)
-    return solver, np.concatenate(lower), np.concatenate(upper)
+    return solver, lower, upper
 
 
-def _initial_offsets_km(start_m: NDArray, anchor_m: NDArray) -> NDArray:
-    """Offsets of the start from the anchor; coincident HAPS are nudged 1 m apart, since
-    distance constraints have no gradient at zero separation."""
-    start_m = start_m.copy()
-    n = len(start_m)
-    for i in range(n):
-        for j in range(i):
-            if np.linalg.norm(start_m[i] - start_m[j]) < 1.0:
-                angle = 2.399963 * i  # golden angle: distinct directions
-                start_m[i] += np.array([np.cos(angle), np.sin(angle), 0.3]) * 1.0
-    return (start_m - anchor_m) / _KM
+def ipopt_projection(
+    anchor_m: NDArray, start_m: NDArray, constraint_set: ConstraintSet
+) -> tuple[NDArray[np.float64], bool]:
+    """IPOPT's nearest configuration to ``anchor_m`` (n, 3) under every constraint of the set,
+    started from ``start_m`` (n, 3; coincident HAPS nudged 1 m apart), and whether IPOPT
+    reports success. The solver is compiled once per HAPS count and cached on the set."""
+    n = len(anchor_m)
+    solver, lbg, ubg = constraint_set.cached(
+        ("project_configuration", n), lambda: _build_solver(constraint_set, n)
+    )
+    x0_km = (nudged(start_m) - anchor_m) / _KM
+    result = solver(x0=x0_km.ravel(), p=anchor_m.ravel(), lbg=lbg, ubg=ubg)
+    solution = anchor_m + _KM * np.asarray(result["x"]).reshape(n, 3)
+    return solution, bool(solver.stats()["success"])
 
 
 def project_configuration(
@@ -298,19 +296,10 @@ def project_configuration(
     n = len(positions)
     if n == 0 or not constraint_set.has_user_geometry:
         return start
-    solver, lbg, ubg = constraint_set.cached(
-        ("project_configuration", n), lambda: _build_solver(constraint_set, n)
-    )
-    result = solver(
-        x0=_initial_offsets_km(start, positions).ravel(),
-        p=positions.ravel(),
-        lbg=lbg,
-        ubg=ubg,
-    )
-    solution = positions + _KM * np.asarray(result["x"]).reshape(n, 3)
+    solution, success = ipopt_projection(positions, start, constraint_set)
     if not np.all(np.isfinite(solution)):
         return start
-    if solver.stats()["success"]:
+    if success:
         return solution
     return _better(constraint_set, solution, start)
 
@@ -324,3 +313,12 @@ def _better(constraint_set: ConstraintSet, solution: NDArray, start: NDArray) ->
     if builtin[0] <= FEASIBILITY_TOL and user[0] < user[1]:
         return solution
     return start
+
+
+def repair_tally(constraint_set: ConstraintSet) -> dict[str, int]:
+    """How many configurations the search repair sent down each path (:data:`REPAIR_PATHS`)
+    since the set last changed: ``none_needed`` (feasible as they came), ``closed_form``
+    (feasible once clipped into the chart), ``first_order`` (:func:`first_order_projection`),
+    ``ipopt`` (:func:`ipopt_projection`) and ``unrepaired`` (still violated after IPOPT).
+    The dict is live: the repair adds to it, so copy it to keep a snapshot."""
+    return constraint_set.cached(("repair_tally",), lambda: dict.fromkeys(REPAIR_PATHS, 0))

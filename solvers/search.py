@@ -26,7 +26,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.first_order import first_order_projection
 from hapsmodel.problem import Elite, PlacementProblem, Population
+from hapsmodel.projection import ipopt_projection, repair_tally
 from hapsmodel.result import Result
 
 __all__ = ["ContinuousProblem", "HapsSearchProblem", "SearchProblem", "as_search_problem"]
@@ -134,7 +136,7 @@ class HapsSearchProblem(SearchProblem):
     Blocks are HAPS in the problem's search chart; objectives are (average PEB, count); the
     violation is the problem's total constraint amount. Repair clips every HAPS into the
     chart (the built-in cone and altitude band) and, when the problem has user per-HAPS or
-    pair constraints, projects the configuration with IPOPT.
+    pair constraints, moves the configurations still violated (see :meth:`repair`).
     """
 
     problem: PlacementProblem
@@ -177,15 +179,36 @@ class HapsSearchProblem(SearchProblem):
         return ev.objectives, ev.total_violation
 
     def repair(self, X: NDArray, counts: NDArray) -> NDArray:
-        """Clip to the chart; project with IPOPT when user geometric constraints exist."""
+        """Clip every HAPS into the chart; with user per-HAPS or pair constraints, also move
+        the configurations that still violate a constraint.
+
+        All configurations are checked at once (:meth:`ConstraintSet.is_feasible`); those
+        that satisfy every constraint once clipped are returned as clipped, bit for bit.
+        The others: batched first-order steps per HAPS count
+        (:func:`~hapsmodel.first_order.first_order_projection`), kept when the result - as
+        clipped chart blocks, decoded again - satisfies every constraint; else IPOPT
+        warm-started from the first-order result (when it settled), kept on the same
+        condition; else the projection of :meth:`PlacementProblem.project` (IPOPT from the
+        configuration itself, as before). So a configuration comes back feasible whenever
+        ``project`` makes it so, and what stays violated is left to constrained domination.
+        The paths taken are counted in :func:`~hapsmodel.projection.repair_tally`.
+        """
         out = np.array(X, float)
         active = self._active(X, counts)
         out[active] = self.problem.chart.clip(out[active])
-        if self.problem.constraints.has_user_geometry:
-            chart = self.problem.chart
-            for i, n in enumerate(counts):
-                fixed = self.problem.project(chart.decode(out[i, :n]))
-                out[i, :n] = chart.clip(chart.encode(fixed))
+        constraints = self.problem.constraints
+        if not constraints.has_user_geometry:
+            return out
+        counts = np.asarray(counts, np.int64)
+        positions = self.positions(out, counts)
+        feasible = constraints.is_feasible(positions, counts)
+        clipped = np.any(active[..., None] & (out != X), axis=(1, 2))
+        tally = repair_tally(constraints)
+        tally["none_needed"] += int(np.sum(feasible & ~clipped))
+        tally["closed_form"] += int(np.sum(feasible & clipped))
+        violated = np.flatnonzero(~feasible)
+        if violated.size:
+            _repair_violated(self, out, violated, positions[violated], counts[violated], tally)
         return out
 
     def decode(
@@ -231,6 +254,59 @@ class HapsSearchProblem(SearchProblem):
         configuration = self.problem.chart.decode(np.array([[0.0, 0.0, 0.5]]))
         self.problem.evaluate([configuration])
         self.problem.gdop([configuration])
+
+
+def _repair_violated(
+    search: HapsSearchProblem,
+    out: NDArray,
+    index: NDArray,
+    child: NDArray,
+    counts: NDArray,
+    tally: dict[str, int],
+) -> None:
+    """Repair (in place) the violating configurations ``out[index]`` (decoded: ``child``)."""
+    first = np.full(child.shape, np.nan)
+    for n in np.unique(counts):
+        group = counts == n
+        first[group, :n] = first_order_projection(child[group, :n], search.problem.constraints)
+    blocks, ok = _round_trip(search, first, counts)
+    kept = ok[:, None] & search._active(blocks, counts)
+    out[index] = np.where(kept[..., None], blocks, out[index])
+    tally["first_order"] += int(ok.sum())
+    for k in np.flatnonzero(~ok):
+        n = counts[k]
+        out[index[k], :n], path = _ipopt_repair(search, child[k, :n], first[k, :n])
+        tally[path] += 1
+
+
+def _round_trip(
+    search: HapsSearchProblem, positions: NDArray, counts: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Clipped chart blocks of padded configurations (K, n_max, 3) and whether each, decoded
+    again, satisfies every constraint (one with a non-finite HAPS does not)."""
+    chart, active = search.problem.chart, search._active(positions, counts)
+    finite = np.all(np.isfinite(positions) | ~active[..., None], axis=(1, 2))
+    blocks, ok = np.full(positions.shape, np.nan), np.zeros(len(positions), bool)
+    used = active & finite[:, None]
+    if used.any():
+        blocks[used] = chart.clip(chart.encode(positions[used]))
+        rows = np.flatnonzero(finite)
+        decoded = search.positions(blocks[rows], counts[rows])
+        ok[rows] = search.problem.constraints.is_feasible(decoded, counts[rows])
+    return blocks, ok
+
+
+def _ipopt_repair(search: HapsSearchProblem, child: NDArray, start: NDArray) -> tuple[NDArray, str]:
+    """Blocks of one configuration after IPOPT, warm from ``start`` when it is finite, then
+    (if still violated) :meth:`PlacementProblem.project`; and the repair path."""
+    count = np.array([len(child)])
+    if np.isfinite(start).all():
+        warm, _ = ipopt_projection(child, start, search.problem.constraints)
+        blocks, ok = _round_trip(search, warm[None], count)
+        if ok[0]:
+            return blocks[0], "ipopt"
+    blocks, ok = _round_trip(search, search.problem.project(child)[None], count)
+    return blocks[0], "ipopt" if ok[0] else "unrepaired"
 
 
 def _configuration_list(configurations: Any) -> Sequence[ArrayLike] | Population:
