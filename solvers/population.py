@@ -104,7 +104,6 @@ def initial_population(
     return X, counts
 
 
-
 def pairwise_memory_bytes(n: int, n_obj: int) -> int:
     """Peak bytes of the pairwise work on ``n`` individuals: the constrained-domination
     relation (an (n, n, n_obj) comparison and a few (n, n) boolean masks) and the (n, n)

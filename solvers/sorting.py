@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "crowding_distance",
+    "dominates",
     "dominates_matrix",
     "fast_non_dominated_sort",
     "fronts",
@@ -39,12 +40,30 @@ def _objectives(F: ArrayLike) -> NDArray[np.float64]:
     return F[:, None] if F.ndim == 1 else F
 
 
+def dominates(
+    Fa: ArrayLike, CVa: ArrayLike | None, Fb: ArrayLike, CVb: ArrayLike | None
+) -> NDArray[np.bool_]:
+    """Whether ``a`` dominates ``b`` under constrained domination, elementwise.
+
+    The definition itself (module notes): objectives ``(..., M)`` and violations ``(...)``
+    broadcast against each other over the leading axes; ``None`` violations mean feasible.
+    """
+    Fa, Fb = np.asarray(Fa, float), np.asarray(Fb, float)
+    pareto = np.all(Fa <= Fb, axis=-1) & np.any(Fa < Fb, axis=-1)
+    if CVa is None or CVb is None:
+        return pareto
+    cva, cvb = np.asarray(CVa, float), np.asarray(CVb, float)
+    feas_a, feas_b = cva <= 0.0, cvb <= 0.0
+    less_violation = ~feas_a & ~feas_b & (cva < cvb)
+    return (feas_a & feas_b & pareto) | (feas_a & ~feas_b) | less_violation
+
+
 def dominates_matrix(F: ArrayLike, CV: ArrayLike | None = None) -> NDArray[np.bool_]:
     """Constrained-domination relation of a population, by brute force.
 
-    This is the definition itself over a dense (P, P, M) comparison: O(P^2 M) time and memory.
-    It is the reference :func:`fast_non_dominated_sort` is tested against and serves small
-    pairwise checks; do not use it to rank a large population.
+    :func:`dominates` over a dense (P, P, M) comparison: O(P^2 M) time and memory. It is the
+    reference :func:`fast_non_dominated_sort` is tested against; do not use it to rank a
+    large population.
 
     Parameters
     ----------
@@ -59,17 +78,10 @@ def dominates_matrix(F: ArrayLike, CV: ArrayLike | None = None) -> NDArray[np.bo
         ``D[i, j]`` is True when individual ``i`` dominates individual ``j``.
     """
     F = _objectives(F)
-    le = np.all(F[:, None, :] <= F[None, :, :], axis=2)
-    lt = np.any(F[:, None, :] < F[None, :, :], axis=2)
-    pareto = le & lt
     if CV is None:
-        return pareto
-    cv = np.asarray(CV, float).reshape(-1)
-    feas = cv <= 0.0
-    both = feas[:, None] & feas[None, :]
-    feas_over_infeas = feas[:, None] & ~feas[None, :]
-    less_violation = ~feas[:, None] & ~feas[None, :] & (cv[:, None] < cv[None, :])
-    return (both & pareto) | feas_over_infeas | less_violation
+        return dominates(F[:, None, :], None, F[None, :, :], None)
+    cv = np.broadcast_to(np.asarray(CV, float).reshape(-1), (len(F),))
+    return dominates(F[:, None, :], cv[:, None], F[None, :, :], cv[None, :])
 
 
 @numba.njit(cache=True)

@@ -5,14 +5,15 @@ personal-best rule and the velocities carried through a count mutation.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.matching import annd
+from hapsmodel.solvers.matching import _greedy_match
 from hapsmodel.solvers.sorting import (
     crowding_distance,
-    dominates_matrix,
+    dominates,
     fast_non_dominated_sort,
     unique_mask,
 )
@@ -134,6 +135,18 @@ def select_leaders(
     return leaders
 
 
+@numba.njit(cache=True)
+def _matched_rows(X, counts, T, use, out):  # type: ignore[no-untyped-def]
+    match = np.empty(X.shape[1], np.int64)
+    for i in range(X.shape[0]):
+        if not use[i]:
+            continue
+        n = counts[i]
+        _greedy_match(X[i, :n], T[i, :n], match)
+        for j in range(n):
+            out[i, j] = T[i, match[j]]
+
+
 def matched_targets(
     X: NDArray, counts: NDArray, T: NDArray, t_counts: NDArray, use: NDArray
 ) -> NDArray[np.float64]:
@@ -154,19 +167,21 @@ def matched_targets(
     -------
     ndarray (P, n_max, d)
         Row ``j`` of particle ``i`` is ``T[i, m[j]]`` with ``m`` the
-        :func:`~hapsmodel.solvers.operators.annd` matching of ``X[i]`` (as ``a``) into
+        :func:`~hapsmodel.solvers.matching.annd` matching of ``X[i]`` (as ``a``) into
         ``T[i]``; NaN for particles not used and padding rows.
     """
+    use = np.asarray(use, dtype=bool)
+    counts = np.asarray(counts, np.int64)
+    if np.any(np.asarray(t_counts)[use] != counts[use]):
+        raise InvalidInputError("matched_targets needs equal counts for the used particles")
+    active = np.arange(X.shape[1])[None, :] < counts[:, None]
+    if not (
+        np.all(np.isfinite(X[active & use[:, None]]))
+        and np.all(np.isfinite(T[active & use[:, None]]))
+    ):
+        raise InvalidInputError("active blocks must be finite")
     out = np.full(X.shape, np.nan)
-    for i in np.flatnonzero(use):
-        n = int(counts[i])
-        if int(t_counts[i]) != n:
-            raise InvalidInputError("matched_targets needs equal counts for the used particles")
-        if n == 1:
-            out[i, 0] = T[i, 0]
-            continue
-        _, m = annd(X[i, :n], T[i, :n])
-        out[i, :n] = T[i, m]
+    _matched_rows(np.ascontiguousarray(X, float), counts, np.ascontiguousarray(T, float), use, out)
     return out
 
 
@@ -183,11 +198,9 @@ def update_personal_best(
     -------
     ndarray of bool (P,)
     """
-    P = len(F)
-    D = dominates_matrix(np.vstack([F, pbest_F]), np.concatenate([CV, pbest_CV]))
-    idx = np.arange(P)
-    new_wins, old_wins = D[idx, P + idx], D[P + idx, idx]
-    coin = rng.random(P) < 0.5
+    new_wins = dominates(F, CV, pbest_F, pbest_CV)
+    old_wins = dominates(pbest_F, pbest_CV, F, CV)
+    coin = rng.random(len(F)) < 0.5
     return new_wins | (~old_wins & coin)
 
 
