@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import SolverOptions
+from hapsmodel.solvers.crowding import front_measures
 from hapsmodel.solvers.genetic import (
     GeneticOptions,
     GeneticSolver,
@@ -99,11 +100,7 @@ class ASDNSGA2(GeneticSolver):
     def _update_state(self) -> None:
         """Ranks and per-front crowding of the current population."""
         self.rank = fast_non_dominated_sort(self.F, self.CV)
-        P = len(self.rank)
-        self.d_dec, self.d_obj, self.scd = np.zeros(P), np.zeros(P), np.zeros(P)
-        for members in fronts(self.rank):
-            d_dec, d_obj, scd = front_crowding(self.X, self.counts, self.F, members)
-            self.d_dec[members], self.d_obj[members], self.scd[members] = d_dec, d_obj, scd
+        self.d_dec, self.d_obj, self.scd = front_measures(self.X, self.counts, self.F, self.rank)
 
     def _mating_selection(self) -> NDArray[np.int64]:
         """``N`` parents by the improved binary tournament (rank, then SCD)."""

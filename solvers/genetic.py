@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number
-from hapsmodel.solvers.matching import decision_crowding
+from hapsmodel.solvers.crowding import front_measures
 from hapsmodel.solvers.population import (
     PopulationOptions,
     crossover_triggers,
@@ -29,12 +29,7 @@ from hapsmodel.solvers.population import (
     pairwise_memory_bytes,
 )
 from hapsmodel.solvers.search import SearchProblem
-from hapsmodel.solvers.sorting import (
-    crowding_distance,
-    normalized_crowding,
-    special_crowding_distance,
-    unique_mask,
-)
+from hapsmodel.solvers.sorting import unique_mask
 from hapsmodel.solvers.variation import variation
 
 __all__ = [
@@ -85,9 +80,8 @@ def front_crowding(
     -------
     d_dec, d_obj, scd : ndarray (len(members),)
     """
-    d_dec = normalized_crowding(decision_crowding(X[members], counts[members]))
-    d_obj = normalized_crowding(crowding_distance(F[members]))
-    return d_dec, d_obj, special_crowding_distance(d_dec, d_obj)
+    measures = front_measures(X, counts, F, np.zeros(0), members=members)
+    return tuple(m[members] for m in measures)  # type: ignore[return-value]
 
 
 def binary_tournament(

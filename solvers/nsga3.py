@@ -47,17 +47,17 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import SolverOptions
+from hapsmodel.solvers.crowding import front_measures
 from hapsmodel.solvers.genetic import (
     GeneticOptions,
     GeneticSolver,
     SurvivalRule,
     binary_tournament,
     crossover_kinds,
-    front_crowding,
 )
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
-from hapsmodel.solvers.sorting import fast_non_dominated_sort, fronts
+from hapsmodel.solvers.sorting import fast_non_dominated_sort
 
 __all__ = [
     "NSGA3",
@@ -285,9 +285,7 @@ class NSGA3(GeneticSolver):
     def _update_state(self) -> None:
         """Ranks, per-front decision crowding and reference-line distances."""
         self.rank = fast_non_dominated_sort(self.F, self.CV)
-        self.d_dec = np.zeros(len(self.rank))
-        for members in fronts(self.rank):
-            self.d_dec[members] = front_crowding(self.X, self.counts, self.F, members)[0]
+        self.d_dec = front_measures(self.X, self.counts, self.F, self.rank)[0]
         Fn = normalize(self.F, np.flatnonzero(self.rank == 0))[0]
         self.rho = associate(Fn, self.directions)[1]
 
