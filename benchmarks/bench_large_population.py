@@ -57,7 +57,8 @@ def pymoo_nsga2(pop_size: int, evaluations: int, seed: int) -> tuple[float, floa
     problem = get_problem("zdt1", n_var=N_VAR)
     start = time.perf_counter()
     result = minimize(problem, NSGA2(pop_size=pop_size), ("n_evals", evaluations), seed=seed)
-    return time.perf_counter() - start, hypervolume(result.F), int(result.algorithm.evaluator.n_eval)
+    elapsed_s = time.perf_counter() - start
+    return elapsed_s, hypervolume(result.F), int(result.algorithm.evaluator.n_eval)
 
 
 def main() -> None:

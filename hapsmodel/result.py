@@ -42,6 +42,7 @@ __all__ = [
     "RESULT_STATUSES",
     "Checkpoint",
     "Configuration",
+    "FinalPopulation",
     "Result",
     "ResultFile",
     "problem_from_settings",
@@ -82,6 +83,33 @@ class Configuration:
     feasible: bool
 
 
+@dataclass(frozen=True)
+class FinalPopulation:
+    """The whole population a solver ended with (all fronts, duplicates included).
+
+    For the genetic solvers the last generation's survivors, for MOPSO the swarm's current
+    positions; a solver without a population gives its Pareto set. Same layout as the Pareto
+    set of a :class:`Result`.
+
+    Attributes
+    ----------
+    X : ndarray (P, n_max, d)
+    counts : ndarray (P,) int
+    F : ndarray (P, n_obj)
+    CV : ndarray (P,)
+    """
+
+    X: NDArray[np.float64]
+    counts: NDArray[np.int64]
+    F: NDArray[np.float64]
+    CV: NDArray[np.float64]
+
+    @property
+    def feasible(self) -> NDArray[np.bool_]:
+        """Which members satisfy every constraint."""
+        return np.asarray(self.CV) <= 0
+
+
 @dataclass
 class Result:
     """What a solver returns (values only; see the module notes for the fields).
@@ -105,6 +133,9 @@ class Result:
         problems other than HAPS placement.
     violations : dict of str -> ndarray (K,)
         Per named constraint; empty for problems without named constraints.
+    population : FinalPopulation or None
+        The whole final population (the Pareto set is its unique first front); None in
+        result files written before it was kept.
     """
 
     solver: str
@@ -122,6 +153,7 @@ class Result:
     generation: int = 0
     positions: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     violations: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    population: FinalPopulation | None = None
 
     def __post_init__(self) -> None:
         if self.status not in RESULT_STATUSES:
@@ -410,9 +442,13 @@ def read_results(path: str | Path) -> ResultFile:
     info = read_result_file(path)
     results = {}
     for name, fields in info.pop("results").items():
-        elite = fields.pop("elite")
+        elite, population = fields.pop("elite"), fields.pop("population")
         try:
-            results[name] = Result(**fields, elite=None if elite is None else Elite(**elite))
+            results[name] = Result(
+                **fields,
+                elite=None if elite is None else Elite(**elite),
+                population=None if population is None else FinalPopulation(**population),
+            )
         except InvalidInputError as err:
             raise DataFileError(f"result file {path}: solver {name!r}: {err}") from None
     info.pop("options")

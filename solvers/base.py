@@ -143,6 +143,11 @@ class Solver:
         """The current Pareto set (X, counts, F, CV)."""
         raise NotImplementedError
 
+    def population(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """The whole current population (X, counts, F, CV), copies; the Pareto set for a
+        solver without one."""
+        return self.front()
+
     @property
     def total_steps(self) -> int:
         """Steps the solver plans to make (e.g. its generations)."""

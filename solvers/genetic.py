@@ -213,6 +213,10 @@ class GeneticSolver(Solver):
         idx = idx[unique_mask(self.F[idx], self.X[idx], self.counts[idx])]
         return self.X[idx].copy(), self.counts[idx].copy(), self.F[idx].copy(), self.CV[idx].copy()
 
+    def population(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """The current population (X, counts, F, CV), copies."""
+        return self.X.copy(), self.counts.copy(), self.F.copy(), self.CV.copy()
+
     # ------------------------------------------------------------------ pieces
 
     def _update_state(self) -> None:

@@ -266,6 +266,10 @@ class MOPSO(Solver):
             self.archive_CV.copy(),
         )
 
+    def population(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """The swarm's current positions (X, counts, F, CV), copies."""
+        return self.X.copy(), self.counts.copy(), self.F.copy(), self.CV.copy()
+
     # ------------------------------------------------------------------ pieces
 
     def _active(self, counts: NDArray) -> NDArray[np.bool_]:

@@ -45,7 +45,7 @@ import numpy as np
 
 from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.result import Checkpoint, Result
+from hapsmodel.result import Checkpoint, FinalPopulation, Result
 from hapsmodel.solvers.base import Solver, SolverOptions, whole_number
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
@@ -318,6 +318,7 @@ class _Run:
             generation=solver.generation,
             positions=positions,
             violations=violations,
+            population=FinalPopulation(*solver.population()),
         )
 
 

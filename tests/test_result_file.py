@@ -60,6 +60,9 @@ def assert_same_result(a: Result, b: Result) -> None:
     for key in a.violations:
         assert np.array_equal(a.violations[key], b.violations[key]), key
     assert a.elite == b.elite
+    for name in ("X", "counts", "F", "CV"):
+        x, y = getattr(a.population, name), getattr(b.population, name)
+        assert x.dtype == y.dtype and np.array_equal(x, y, equal_nan=True), name
     assert (a.generation, a.n_evaluations, a.status) == (b.generation, b.n_evaluations, b.status)
     assert without_runtime(a.history) == without_runtime(b.history)
     assert [e["generation"] for e in a.history] == list(range(1, a.generation + 1))
@@ -140,7 +143,8 @@ def test_layout_matches_the_documented_schema(tmp_path: Path, problem: Placement
         assert json.loads(f.attrs["options"])[TOY_NAME]["pop_size"] == 8
         assert json.loads(f.attrs["versions"])["numpy"] == np.__version__
         g = f[TOY_NAME]
-        assert set(g) == {"pareto", "elite", "history", "state"}
+        assert set(g) == {"pareto", "elite", "population", "history", "state"}
+        assert set(g["population"]) == {"count", "avg_peb_m", "violation", "chart"}
         assert set(g.attrs) >= {"wall_time_s", "n_evaluations", "generation", "status"}
         shapes = {key: g["pareto"][key].shape for key in g["pareto"] if key != "violations"}
         assert shapes == {
@@ -160,6 +164,29 @@ def test_layout_matches_the_documented_schema(tmp_path: Path, problem: Placement
         assert set(elite.attrs) == {"index", "count", "avg_peb_m", "meets_threshold", "feasible"}
         n = results[TOY_NAME].counts[i]
         assert elite.attrs["index"] == i and elite["ecef_m"].shape == (n, 3)
+
+
+def test_the_whole_final_population_is_kept_and_stored(
+    tmp_path: Path, problem: PlacementProblem
+) -> None:
+    last: dict[str, Any] = {}
+    results = run(
+        problem, ["asdnsga2", "mopso"], SMALL, on_checkpoint=lambda c: last.update(c=c)
+    )
+    path = tmp_path / "r.h5"
+    write_results(path, results, DEMO_H5, problem)
+    for name, result in results.items():
+        state, population = last["c"].states[name], result.population
+        for key in ("X", "counts", "F", "CV"):  # the solver's own final arrays
+            assert np.array_equal(getattr(population, key), state[key], equal_nan=True), key
+        assert len(population.counts) == 8 and len(result.counts) <= 8
+        if name == "asdnsga2":  # its Pareto set is the population's first front (MOPSO's the
+            pareto = {tuple(f) for f in result.F}  # archive of everything seen)
+            assert pareto <= {tuple(f) for f in population.F}
+        assert_same_result(read_results(path).results[name], result)
+    with h5py.File(path, "a") as f:  # a file written before the population was kept
+        del f["asdnsga2/population"]
+    assert read_results(path).results["asdnsga2"].population is None
 
 
 # --------------------------------------------------------------------------- state codec

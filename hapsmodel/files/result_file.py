@@ -148,7 +148,31 @@ def _write_solver(solver: h5py.Group, result: Any, n_min: int, n_max: int) -> No
     for name, amounts in result.violations.items():
         _dataset(violations, name, np.asarray(amounts, float))
     _write_elite(solver.create_group("elite", track_order=True), result)
+    if result.population is not None:
+        _write_population(solver.create_group("population", track_order=True), result.population)
     write_history(solver.create_group("history", track_order=True), result.history, n_min, n_max)
+
+
+def _write_population(node: h5py.Group, population: Any) -> None:
+    _dataset(node, "count", np.asarray(population.counts, np.int64))
+    _dataset(node, "avg_peb_m", np.asarray(population.F, float)[:, 0], "m")
+    _dataset(node, "violation", np.asarray(population.CV, float))
+    _dataset(node, "chart", np.asarray(population.X, float))
+
+
+def _read_population(solver: h5py.Group, n_max: int) -> dict[str, NDArray] | None:
+    if "population" not in solver:  # written before the final population was kept
+        return None
+    node = group(solver, "population")
+    counts = _array(node, "count", (None,), "iu").astype(np.int64)
+    k = counts.size
+    avg_peb_m = _array(node, "avg_peb_m", (k,), "f")
+    return {
+        "X": _array(node, "chart", (k, n_max, 3), "f"),
+        "counts": counts,
+        "F": np.column_stack([avg_peb_m, counts.astype(float)]).reshape(k, 2),
+        "CV": _array(node, "violation", (k,), "f"),
+    }
 
 
 def _write_elite(elite: h5py.Group, result: Any) -> None:
@@ -269,6 +293,7 @@ def _read_solver(solver: h5py.Group, n_max: int) -> dict[str, Any]:
         "positions": _read_positions(pareto, (k, n_max)),
         "violations": {name: _array(violations, name, (k,), "f") for name in violations},
         "elite": _read_elite(group(solver, "elite"), k),
+        "population": _read_population(solver, n_max),
         "history": read_history(group(solver, "history")),
         "wall_time_s": _float_attr(solver, "wall_time_s"),
         "n_evaluations": read_int(solver, "n_evaluations"),
