@@ -18,9 +18,10 @@ fixed order. :func:`variation` produces the same children, bit for bit, in three
    :func:`~hapsmodel.solvers.operators.pm_values`), so every value is computed by the same
    numpy expressions.
 3. **Check**. The plan rounds counts computed with the C library's ``pow``, numpy's own
-   vectorized ``power`` may differ in the last bit; the counts are recomputed with numpy and,
-   in the (practically impossible) case that a rounded count differs, the generator is left
-   untouched and the per-pair path runs instead. Otherwise the generator is advanced exactly
+   vectorized ``power`` may differ in the last bit; the counts whose real value lies within
+   1e-9 of a rounding edge are recomputed with numpy and, in the (practically impossible)
+   case that a rounded count differs, the generator is left untouched and the per-pair path
+   runs instead. Otherwise the generator is advanced exactly
    as the per-pair draws would have left it.
 """
 
@@ -53,6 +54,7 @@ __all__ = ["VariationPlan", "plan_variation", "variation"]
 _EPS = 1e-14  # as operators._EPS
 _PARENT, _OFFSPRING, _NEW = 0, 1, 2  # where a child's row comes from
 _MAX_POPULATION_CHOICE = 10000  # numpy's small-population branch of choice(replace=False)
+_COUNT_MARGIN = 1e-9  # a real count this close to a half-integer is rechecked with numpy
 
 
 # --------------------------------------------------------------------------- scalar counts
@@ -105,6 +107,12 @@ def _pm_count(y, eta, lo, hi, u):  # type: ignore[no-untyped-def]
 @numba.njit(cache=True)
 def _round_count(x: float, n_min: int, n_max: int) -> int:
     return int(min(max(np.floor(x + 0.5), n_min), n_max))
+
+
+@numba.njit(cache=True)
+def _margin(x: float) -> float:
+    """How far ``x`` is from a rounding edge (a half-integer)."""
+    return abs(x + 0.5 - np.floor(x + 1.0))
 
 
 # --------------------------------------------------------------------------- plan kernel
@@ -168,6 +176,7 @@ def _plan_kernel(X, counts, pairs, sbx, cross, mut, params, words, state, out): 
                 n[0], n[1] = _round_count(c0, n_min, n_max), _round_count(c1, n_min, n_max)
                 _put(count_ops[n_counts], 0 if sbx[k] else 1, k, ni, nj, n[0], n[1])
                 count_u[n_counts, 0], count_u[n_counts, 1], count_u[n_counts, 2] = r0, r1, r2
+                count_u[n_counts, 3] = min(_margin(c0), _margin(c1))
                 n_counts += 1
             else:
                 n[0] = n[1] = n_min
@@ -197,7 +206,9 @@ def _plan_kernel(X, counts, pairs, sbx, cross, mut, params, words, state, out): 
             if mut[ci, 0]:
                 if n_min != n_max:
                     u = next_double(words, state)
-                    n[c] = _round_count(_pm_count(float(have), eta_m, lo, hi, u), n_min, n_max)
+                    real = _pm_count(float(have), eta_m, lo, hi, u)
+                    n[c] = _round_count(real, n_min, n_max)
+                    count_u[n_counts, 3] = _margin(real)
                     _put(count_ops[n_counts], 2, ci, have, 0, n[c], 0)
                     count_u[n_counts, 0] = u
                     n_counts += 1
@@ -234,7 +245,8 @@ class VariationPlan:
         ``l``; ``op_u[t]`` (3, d) their uniforms.
     count_ops : ndarray of int64 (Q, 6)
         Count steps: kind (0 SBX, 1 BLX, 2 mutation), pair or child, the count(s) in and out;
-        ``count_u[q]`` their uniforms.
+        ``count_u[q, :3]`` their uniforms, ``count_u[q, 3]`` how far their real values are
+        from a rounding edge.
     new_u : ndarray (N, d)
         Uniforms of the new rows.
     pm_rows, pm_u : ndarray
@@ -252,10 +264,18 @@ class VariationPlan:
     pm_u: NDArray[np.float64]
     words: RawWords
 
-    def counts_agree(self, eta_c: float, eta_m: float, alpha: float, n_min: int, n_max: int):
-        """Whether numpy's arithmetic gives the rounded counts the plan used."""
-        kind, q = self.count_ops[:, 0], self.count_ops
-        u = self.count_u
+    def counts_agree(
+        self, eta_c: float, eta_m: float, alpha: float, n_min: int, n_max: int
+    ) -> bool:
+        """Whether numpy's arithmetic gives the rounded counts the plan used.
+
+        The plan's real counts differ from numpy's by a few ulps at most (``pow`` in the last
+        bit, propagated through a handful of operations on numbers below ``n_max``), so only
+        the ones within ``_COUNT_MARGIN`` of a rounding edge are recomputed with numpy.
+        """
+        close = self.count_u[:, 3] < _COUNT_MARGIN
+        q, u = self.count_ops[close], self.count_u[close]
+        kind = q[:, 0]
         got = np.empty((len(q), 2), np.int64)
         for code, pick in ((0, kind == 0), (1, kind == 1)):
             if pick.any():
@@ -349,7 +369,7 @@ def plan_variation(
             np.zeros((K * n_max, 6), np.int64),
             np.zeros((K * n_max, 3, d)),
             np.zeros((3 * K, 6), np.int64),
-            np.zeros((3 * K, 3)),
+            np.zeros((3 * K, 4)),
             np.zeros((4 * K * n_max, d)),
             np.zeros((2 * K * n_max, 2), np.int64),
             np.zeros((2 * K * n_max, d)),

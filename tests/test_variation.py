@@ -143,6 +143,15 @@ def test_fixed_length_30_variables_at_population_800():
     assert _same(*_both(args, 20.0, 20.0, problem, 11))
 
 
+def test_every_count_rechecked_with_numpy_gives_the_same_children(monkeypatch):
+    cases = np.random.default_rng(12)
+    problem = _Box(1, 8, 2)
+    monkeypatch.setattr(pool, "_COUNT_MARGIN", 1.0)  # every count is within 1 of an edge
+    for _ in range(20):
+        args = _pool(cases, 1, 8, 2, 30)
+        assert _same(*_both(args, 20.0, 20.0, problem, int(cases.integers(2**40))))
+
+
 def test_a_retry_after_too_small_a_budget_gives_the_same_children(monkeypatch):
     cases = np.random.default_rng(9)
     problem = _Box(1, 6, 3)
