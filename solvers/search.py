@@ -19,7 +19,7 @@ the Result - decodes a Pareto set into positions and named violations and picks 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,8 @@ from hapsmodel.first_order import first_order_projection
 from hapsmodel.problem import Elite, PlacementProblem, Population
 from hapsmodel.projection import ipopt_projection, repair_tally
 from hapsmodel.result import Result
+
+_ELITES_REMEMBERED = 16  # elite GDOPs kept (a few per solver of a side-by-side run)
 
 __all__ = ["ContinuousProblem", "HapsSearchProblem", "SearchProblem", "as_search_problem"]
 
@@ -142,6 +144,9 @@ class HapsSearchProblem(SearchProblem):
     problem: PlacementProblem
     n_obj: int = 2
     block_dim: int = 3
+    _elite_gdop: dict[bytes, float] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     @property
     def n_min(self) -> int:  # type: ignore[override]
@@ -233,9 +238,15 @@ class HapsSearchProblem(SearchProblem):
         return self.problem.elite(F[:, 0], counts, CV <= 0) if len(F) else None
 
     def elite_details(self, X: NDArray, count: int) -> dict[str, float]:
-        """The elite's average GDOP over the ROI and snapshots."""
-        configuration = self.positions(X[None], np.array([count]))[0, :count]
-        return {"elite_gdop": float(self.problem.gdop([configuration])[0])}
+        """The elite's average GDOP over the ROI and snapshots (the last few elites are
+        remembered: a solver's elite often stays the same for many generations)."""
+        key = np.int64(count).tobytes() + np.ascontiguousarray(X[:count], float).tobytes()
+        if key not in self._elite_gdop:
+            configuration = self.positions(X[None], np.array([count]))[0, :count]
+            if len(self._elite_gdop) >= _ELITES_REMEMBERED:
+                del self._elite_gdop[next(iter(self._elite_gdop))]
+            self._elite_gdop[key] = float(self.problem.gdop([configuration])[0])
+        return {"elite_gdop": self._elite_gdop[key]}
 
     def encode(self, configurations: Any) -> tuple[NDArray, NDArray]:
         """ECEF configurations (a Result, a Population or a list of (n, 3) arrays) as chart
