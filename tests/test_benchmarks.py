@@ -21,6 +21,9 @@ SMOKE = [
     ("bench_evaluate", ["--repeats", "3", "--reference", "1"], r"evaluations"),
     ("bench_skyline", ["--spacing-m", "60", "--raster-receivers", "2"], r"rays/s|x"),
     ("bench_solve", ["--generations", "3", "--pop-size", "8"], r"selection|variation"),
+    ("bench_sorting", ["--size", "200", "--repeats", "3"], r"\d+(\.\d+)?x"),
+    ("bench_large_population", ["--pop-size", "40", "--evaluations", "400", "--repeats", "1"],
+     r"time ratio asdnsga2 / pymoo NSGA-II: \d+\.\d+x"),
 ]  # fmt: skip
 
 
