@@ -103,6 +103,8 @@ def _row(name: str, result: Result, meter: _Meter) -> str:
     cells = [f"{total_ms:9.2f}", f"{eval_ms:11.2f}"]
     cells += ["{:>10}".format("n/a") if p is None else f"{p:10.2f}" for p in parts]
     cells.append(f"{total_ms - known:8.2f}")
+    own = sum(p for p in parts if p is not None)
+    cells.append(f"{own / eval_ms:12.2f}" if eval_ms > 0 else "{:>12}".format("n/a"))
     return f"{name:<10}" + " ".join(cells) + f"   {result.n_evaluations:>7} evaluations"
 
 
@@ -146,10 +148,14 @@ def main() -> None:
         f"({evaluations / total_s:.0f} per second overall; evaluate itself "
         f"{timed.evaluation_s:.2f} s)"
     )
+    print(
+        "goals: whole run <= 5 s on 2 cores at the defaults; selection + variation below "
+        "evaluation ((sel+var)/ev < 1) for every solver"
+    )
     print(f"per generation, mean of generations 2..{args.generations} (ms):")
     print(
         f"{'solver':<10}{'total':>9} {'evaluation':>11} {'selection':>10} {'variation':>10} "
-        f"{'other':>8}"
+        f"{'other':>8} {'(sel+var)/ev':>12}"
     )
     for name in names:
         print(_row(name, results[name], meter))
