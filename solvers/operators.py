@@ -1,9 +1,8 @@
 """Variation operators for variable-length block individuals (see :mod:`hapsmodel.solvers.search`).
 
 An individual is a count ``n`` and ``n`` blocks (rows) of ``d`` reals inside the box
-``[lower, upper]``. Two individuals are compared with the assignment-based nearest-neighbour
-distance (ANND, :func:`hapsmodel.solvers.matching.annd`), which also pairs their blocks for
-recombination.
+``[lower, upper]``; the ANND matching (:func:`hapsmodel.solvers.matching.annd`) pairs the
+blocks of two individuals for recombination.
 
 Crossover (:func:`variable_sbx`, :func:`variable_blx`) works in four steps:
 
@@ -21,9 +20,8 @@ Crossover (:func:`variable_sbx`, :func:`variable_blx`) works in four steps:
 
 With ``n_min = n_max = 1`` this is plain SBX / BLX-alpha on one real vector. Mutation is
 Deb's bounded polynomial mutation of whole blocks (:func:`polynomial_mutation`) and of the
-count (:func:`mutate_count`). :func:`variation` applies crossover, mutation and the problem's
-repair to a whole mating pool, pair by pair
-(:mod:`hapsmodel.solvers.variation` does the same for the whole pool at once).
+count (:func:`mutate_count`). :func:`variation_per_pair` applies crossover, mutation and
+repair to a mating pool pair by pair (:mod:`hapsmodel.solvers.variation`: all pairs at once).
 """
 
 from __future__ import annotations
