@@ -18,6 +18,7 @@ constraints (elevation mask and altitude band).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -79,12 +80,30 @@ def decode(chart: ArrayLike, region: Region) -> NDArray[np.float64]:
         ECEF metres.
     """
     region = require_region(region, "chart.decode")
+    return _decode(chart, region, _centre_rotation(region))
+
+
+def _centre_rotation(region: Region) -> NDArray[np.float64]:
+    """ECEF -> east/north/up rotation of the region centre."""
+    return geodesy.enu_rotation(region.center_lla[0], region.center_lla[1])
+
+
+def _decode(chart: ArrayLike, region: Region, rotation: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`decode` with the centre's rotation given.
+
+    The same operations as :func:`hapsmodel.geodesy.point_at_azimuth_elevation` (so the same
+    bits), without its range checks, which every clipped chart point passes (elevation in
+    [mask, 90] deg, altitude in the band above the centre).
+    """
     chart = clip(chart)
     x, y, w = chart[..., 0], chart[..., 1], chart[..., 2]
     el_deg = 90.0 - np.hypot(x, y) * (90.0 - region.elevation_mask_deg)
     az_deg = np.degrees(np.arctan2(x, y))  # the zenith (0, 0) gets azimuth 0: any works
     alt_m = region.alt_min_m + w * (region.alt_max_m - region.alt_min_m)
-    return geodesy.point_at_azimuth_elevation(region.center_lla, az_deg, el_deg, alt_m)
+    direction = geodesy.enu_unit_vector(np.radians(az_deg), np.radians(el_deg)) @ rotation
+    return geodesy.climb_to_altitude(
+        region.center_ecef_m, region.center_lla[2], direction, np.sin(np.radians(el_deg)), alt_m
+    )
 
 
 def encode(ecef_m: ArrayLike, region: Region) -> NDArray[np.float64]:
@@ -134,9 +153,13 @@ class Chart:
         """ECEF (..., 3) to chart (..., 3); see :func:`encode`."""
         return encode(ecef_m, self.region)
 
+    @cached_property
+    def _rotation(self) -> NDArray[np.float64]:
+        return _centre_rotation(self.region)
+
     def decode(self, chart: ArrayLike) -> NDArray[np.float64]:
         """Chart (..., 3) to ECEF (..., 3), clipping first; see :func:`decode`."""
-        return decode(chart, self.region)
+        return _decode(chart, self.region, self._rotation)
 
     @staticmethod
     def clip(chart: ArrayLike) -> NDArray[np.float64]:

@@ -6,8 +6,10 @@ A :class:`ConstraintSet` holds the built-in constraints of one
 followed by user constraints compiled with
 :func:`hapsmodel.compiled_constraint.compile_constraint`; :meth:`ConstraintSet.violations`
 reports every constraint's violation amount for a whole population, each constraint in one
-batched CasADi call. The factories (:func:`min_separation_m`, :func:`min_separation_deg`,
-:func:`azimuth_keep_out`, :func:`max_slant_range_m`) build named user constraints.
+batched call: the built-ins replayed in numba (:class:`~hapsmodel.sx_replay.SxReplay`, bit
+for bit what CasADi computes), user constraints by CasADi on numpy memory. The factories
+(:func:`min_separation_m`, :func:`min_separation_deg`, :func:`azimuth_keep_out`,
+:func:`max_slant_range_m`) build named user constraints.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from collections.abc import Callable, Hashable, Iterable, Iterator, Sequence
 from typing import Any
 
 import casadi as ca
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -24,6 +27,7 @@ from hapsmodel.compiled_constraint import FEASIBILITY_TOL, Constraint, compile_c
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.region import Region, require_region, validated_center_lla
 from hapsmodel.region_constraints import builtin_constraints
+from hapsmodel.sx_replay import SxReplay
 
 __all__ = [
     "ConstraintSet",
@@ -86,6 +90,7 @@ class ConstraintSet:
         self._region = require_region(region, "ConstraintSet")
         self._constraints: list[Constraint] = builtin_constraints(self._region)
         self._derived: dict[Hashable, Any] = {}
+        self._replays = {c.name: SxReplay.from_function(c.function) for c in self._constraints}
 
     @property
     def region(self) -> Region:
@@ -184,15 +189,18 @@ class ConstraintSet:
         n_pop, n_max, _ = positions.shape
         active = np.arange(n_max)[None, :] < counts_arr[:, None]
         haps_k, haps_i = np.nonzero(active)
+        haps = np.ascontiguousarray(positions[haps_k, haps_i].T)
         pair_i, pair_j = np.triu_indices(n_max, k=1)
         pair_k, pair_idx = np.nonzero(pair_j[None, :] < counts_arr[:, None])
         pair_i, pair_j = pair_i[pair_idx], pair_j[pair_idx]
         out: dict[str, NDArray[np.float64]] = {}
         for constraint in self._constraints:
             amount = np.zeros(n_pop)
-            if constraint.kind == "haps" and haps_k.size:
-                args = [positions[haps_k, haps_i].T]
-                _scatter_max(amount, haps_k, _evaluate(constraint, args))
+            replay = self._replays.get(constraint.name)
+            if constraint.kind == "haps" and haps_k.size and replay is not None:
+                _max_amounts(replay(haps), constraint.is_equality, haps_k, amount)
+            elif constraint.kind == "haps" and haps_k.size:
+                _scatter_max(amount, haps_k, _evaluate(constraint, [haps]))
             elif constraint.kind == "pair" and pair_k.size:
                 args = [positions[pair_k, pair_i].T, positions[pair_k, pair_j].T]
                 _scatter_max(amount, pair_k, _evaluate(constraint, args))
@@ -220,10 +228,33 @@ class ConstraintSet:
 def _evaluate(
     constraint: Constraint, args: Sequence[NDArray[np.float64]], n: int | None = None
 ) -> NDArray[np.float64]:
-    """Amounts of ``constraint`` on column-stacked arguments in one mapped call."""
+    """Amounts of ``constraint`` on column-stacked arguments in one mapped call.
+
+    The call reads and writes numpy memory directly (``Function.buffer``): a dense (3, K)
+    argument is its transpose's C-ordered memory, CasADi's column-major layout.
+    """
     count = args[0].shape[1] // (n or 1)
-    g = constraint.mapped(count, n)(*[ca.DM(a) for a in args])
-    return constraint.amounts(np.asarray(g), n)
+    buffer, call = constraint.mapped(count, n).buffer()
+    inputs = [np.ascontiguousarray(np.asarray(a, float).T) for a in args]
+    g = np.empty((count, constraint.is_equality_for(n).size))  # its transpose, column-major
+    for i, a in enumerate(inputs):
+        buffer.set_arg(i, memoryview(a))
+    buffer.set_res(0, memoryview(g))
+    call()
+    return constraint.amounts(g.T, n)
+
+
+@numba.njit(cache=True)
+def _max_amounts(g, equality, owner, out):  # type: ignore[no-untyped-def]
+    """``out[owner[j]] = max(out[owner[j]], amount of column j of g)``, amounts as in
+    :meth:`Constraint.amounts` (``max(0, -g)`` or ``|g|``, NaN as infinite)."""
+    for j in range(g.shape[1]):
+        amount = out[owner[j]]
+        for c in range(g.shape[0]):
+            v = abs(g[c, j]) if equality[c] else -g[c, j]
+            v = np.inf if np.isnan(v) else v
+            amount = v if v > amount else amount
+        out[owner[j]] = amount
 
 
 def _scatter_max(out: NDArray[np.float64], index: NDArray[np.int64], values: ArrayLike) -> None:

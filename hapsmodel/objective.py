@@ -1,17 +1,18 @@
 """The PEB objective of a HAPS population: fused geometry + LOS + FIM kernel, and its reference.
 
-For every individual the HAPS part of each receiver's FIM is formed in one pass over
-HAPS x receivers: line-of-sight vector, availability (elevation at or above the mask seen
-from the receiver), LOS (elevation above the receiver's skyline at the HAPS azimuth bin),
-information weight, and the 10 FIM terms. The satellite part (per snapshot and receiver) is
-precomputed once; :func:`hapsmodel.peb.snapshot_mean` then averages the PEB over snapshots and
-receivers. Elevations are compared through their sines (monotonic on [-90, 90] deg) and the
-azimuth bin comes from an exact table lookup, so the kernel takes no trigonometric function.
+For every individual the HAPS part of each receiver's FIM is formed HAPS by HAPS, in three
+passes over the receivers: line-of-sight vector, sine of the elevation and azimuth bin
+(vectorized); the information weight, LOS above the receiver's skyline at that bin and 0
+below the mask (a gather, scalar); the 10 FIM terms added to the receivers' sums
+(vectorized). The satellite part (per snapshot and receiver) is precomputed once;
+:func:`hapsmodel.peb.snapshot_mean` then averages the PEB over snapshots and receivers.
+Elevations are compared through their sines (monotonic on [-90, 90] deg) and the azimuth bin
+comes from an exact table lookup, so the kernel takes no trigonometric function.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -62,12 +63,21 @@ class ReceiverSet:
     sin_skyline : ndarray (R, 360)
         Sine of each skyline bin.
     skyline_el_deg : ndarray (R, 360)
+    sin_skyline_by_bin : ndarray (360, R)
+        ``sin_skyline`` transposed: the kernel reads it for one HAPS across receivers, whose
+        azimuth bins are close, so it reads neighbouring memory.
     """
 
     ecef_m: NDArray[np.float64]
     enu_rows: NDArray[np.float64]
     sin_skyline: NDArray[np.float64]
     skyline_el_deg: NDArray[np.float64]
+    sin_skyline_by_bin: NDArray[np.float64] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "sin_skyline_by_bin", np.ascontiguousarray(np.asarray(self.sin_skyline).T)
+        )
 
     @classmethod
     def from_arrays(cls, receivers_ecef_m: NDArray, skyline_el_deg: NDArray) -> ReceiverSet:
@@ -109,43 +119,75 @@ def azimuth_bin_of(east: float, north: float, base: NDArray, edge: NDArray) -> i
     return k % 360
 
 
-@numba.njit(fastmath=_FASTMATH, cache=True)
-def _haps_terms_geometry(pos, count, rx, enu, sin_sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    """FIM terms (10, R) of the first ``count`` HAPS at ``pos`` (H, 3) for all receivers.
+@numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
+def _directions(px, py, pz, rx, enu, unit, bins):  # type: ignore[no-untyped-def]
+    """Pass 1 of one HAPS, vectorized over receivers: unit LOS vector, sin(elevation), bin.
 
-    Receivers outside, HAPS inside, so the 10 terms of a receiver accumulate in registers.
+    ``unit`` (4, R) receives ux, uy, uz and the sine of the elevation, ``bins`` (R,) the
+    azimuth bin. The frame rows are read before the receiver position: LLVM then associates
+    the three dot products exactly as in the earlier per-receiver loop (bit-identical sines).
     """
     bin_base, bin_edge = _BIN_BASE, _BIN_EDGE
     for r in range(rx.shape[1]):
-        rx0, rx1, rx2 = rx[0, r], rx[1, r], rx[2, r]
         e0, e1, e2 = enu[0, r], enu[1, r], enu[2, r]
         n0, n1, n2 = enu[3, r], enu[4, r], enu[5, r]
         u0, u1, u2 = enu[6, r], enu[7, r], enu[8, r]
-        a00 = a01 = a02 = a11 = a12 = a22 = b0 = b1 = b2 = c = 0.0
-        for h in range(count):
-            dx, dy, dz = pos[h, 0] - rx0, pos[h, 1] - rx1, pos[h, 2] - rx2
-            inv = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
-            ux, uy, uz = dx * inv, dy * inv, dz * inv
-            sin_el = u0 * ux + u1 * uy + u2 * uz
-            if sin_el < sin_mask:
-                continue
-            east = e0 * ux + e1 * uy + e2 * uz
-            north = n0 * ux + n1 * uy + n2 * uz
-            k = azimuth_bin_of(east, north, bin_base, bin_edge)
-            w = psi_los if sin_el > sin_sky[r, k] else psi_nlos
-            wx, wy, wz = w * ux, w * uy, w * uz
-            a00 += wx * ux
-            a01 += wx * uy
-            a02 += wx * uz
-            a11 += wy * uy
-            a12 += wy * uz
-            a22 += wz * uz
-            b0 += wx
-            b1 += wy
-            b2 += wz
-            c += w
-        out[0, r], out[1, r], out[2, r], out[3, r], out[4, r] = a00, a01, a02, a11, a12
-        out[5, r], out[6, r], out[7, r], out[8, r], out[9, r] = a22, b0, b1, b2, c
+        dx, dy, dz = px - rx[0, r], py - rx[1, r], pz - rx[2, r]
+        inv = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
+        ux, uy, uz = dx * inv, dy * inv, dz * inv
+        unit[0, r], unit[1, r], unit[2, r] = ux, uy, uz
+        unit[3, r] = u0 * ux + u1 * uy + u2 * uz
+        east = e0 * ux + e1 * uy + e2 * uz
+        north = n0 * ux + n1 * uy + n2 * uz
+        bins[r] = azimuth_bin_of(east, north, bin_base, bin_edge)
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
+def _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos):  # type: ignore[no-untyped-def]
+    """Pass 2, scalar (it gathers from the skyline): replace each sine by the weight.
+
+    LOS above the skyline at the azimuth bin, weight 0 below the mask (adding 0 leaves every
+    sum as it would be without that HAPS).
+    """
+    for r in range(unit.shape[1]):
+        sin_el = unit[3, r]
+        w = psi_los if sin_el > sky_by_bin[bins[r], r] else psi_nlos
+        unit[3, r] = 0.0 if sin_el < sin_mask else w
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
+def _accumulate(unit, out):  # type: ignore[no-untyped-def]
+    """Pass 3, vectorized over receivers: add one HAPS's 10 FIM terms to ``out`` (10, R)."""
+    for r in range(unit.shape[1]):
+        ux, uy, uz, w = unit[0, r], unit[1, r], unit[2, r], unit[3, r]
+        wx, wy, wz = w * ux, w * uy, w * uz
+        out[0, r] += wx * ux
+        out[1, r] += wx * uy
+        out[2, r] += wx * uz
+        out[3, r] += wy * uy
+        out[4, r] += wy * uz
+        out[5, r] += wz * uz
+        out[6, r] += wx
+        out[7, r] += wy
+        out[8, r] += wz
+        out[9, r] += w
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
+def _haps_terms_geometry(pos, count, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
+    """FIM terms (10, R) of the first ``count`` HAPS at ``pos`` (H, 3) for all receivers.
+
+    HAPS outside, receivers inside, in three passes per HAPS so that two of them vectorize;
+    each receiver's terms still accumulate over the HAPS in order, bit for bit as summing
+    them per receiver in registers.
+    """
+    unit = np.empty((4, rx.shape[1]))
+    bins = np.empty(rx.shape[1], np.int64)
+    out[:] = 0.0
+    for h in range(count):
+        _directions(pos[h, 0], pos[h, 1], pos[h, 2], rx, enu, unit, bins)
+        _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos)
+        _accumulate(unit, out)
 
 
 @numba.njit(parallel=True, fastmath=_FASTMATH, cache=True)
@@ -155,7 +197,7 @@ def _population_kernel(
     counts,
     rx,
     enu,
-    sin_sky,
+    sky_by_bin,
     sin_mask,
     psi_los,
     psi_nlos,  # type: ignore[no-untyped-def]
@@ -166,7 +208,9 @@ def _population_kernel(
 ):
     for p in numba.prange(pos.shape[0]):
         hc = np.empty((10, rx.shape[1]))
-        _haps_terms_geometry(pos[p], counts[p], rx, enu, sin_sky, sin_mask, psi_los, psi_nlos, hc)
+        _haps_terms_geometry(
+            pos[p], counts[p], rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, hc
+        )
         each = out_each[p] if per_receiver else out_each[0]
         out_mean[p] = snapshot_mean(sat, hc, gdop, per_receiver, each)
 
@@ -212,7 +256,7 @@ def population_objective(
         cnt,
         receivers.ecef_m,
         receivers.enu_rows,
-        receivers.sin_skyline,
+        receivers.sin_skyline_by_bin,
         sin_mask,
         float(psi_los),
         float(psi_nlos),
