@@ -182,17 +182,15 @@ class ConstraintSet:
             :data:`FEASIBILITY_TOL` are reported as 0 (satisfied), as are constraints that do
             not apply (no HAPS, no pair), so a configuration is feasible exactly when all its
             amounts are 0.
-            Each constraint is evaluated in one batched call (``Function.map``) over all
-            HAPS or pairs of the whole population; configuration constraints once per count.
+            Each constraint is evaluated in one batched call over all HAPS or pairs of the
+            whole population (the built-ins replayed in numba, the others with
+            ``Function.map``); configuration constraints once per count.
         """
         positions, counts_arr = _population(positions_ecef_m, counts)
         n_pop, n_max, _ = positions.shape
-        active = np.arange(n_max)[None, :] < counts_arr[:, None]
-        haps_k, haps_i = np.nonzero(active)
+        haps_k, haps_i = np.nonzero(np.arange(n_max)[None, :] < counts_arr[:, None])
         haps = np.ascontiguousarray(positions[haps_k, haps_i].T)
-        pair_i, pair_j = np.triu_indices(n_max, k=1)
-        pair_k, pair_idx = np.nonzero(pair_j[None, :] < counts_arr[:, None])
-        pair_i, pair_j = pair_i[pair_idx], pair_j[pair_idx]
+        pairs = None  # built for the first pair constraint
         out: dict[str, NDArray[np.float64]] = {}
         for constraint in self._constraints:
             amount = np.zeros(n_pop)
@@ -201,9 +199,10 @@ class ConstraintSet:
                 _max_amounts(replay(haps), constraint.is_equality, haps_k, amount)
             elif constraint.kind == "haps" and haps_k.size:
                 _scatter_max(amount, haps_k, _evaluate(constraint, [haps]))
-            elif constraint.kind == "pair" and pair_k.size:
-                args = [positions[pair_k, pair_i].T, positions[pair_k, pair_j].T]
-                _scatter_max(amount, pair_k, _evaluate(constraint, args))
+            elif constraint.kind == "pair":
+                pair_k, first, second = pairs = pairs or _pairs(positions, counts_arr)
+                if pair_k.size:
+                    _scatter_max(amount, pair_k, _evaluate(constraint, [first, second]))
             elif constraint.kind == "configuration":
                 _configuration_amounts(constraint, positions, counts_arr, amount)
             out[constraint.name] = np.where(amount <= FEASIBILITY_TOL, 0.0, amount)
@@ -223,6 +222,15 @@ class ConstraintSet:
         """True for configurations whose every amount is at most :data:`FEASIBILITY_TOL`
         (equivalently, whose :meth:`total_violation` is 0), shape (P,)."""
         return self.total_violation(positions_ecef_m, counts) == 0.0
+
+
+def _pairs(
+    positions: NDArray[np.float64], counts: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Configuration of every pair ``i < j`` of active HAPS and the two positions (3, K)."""
+    pair_i, pair_j = np.triu_indices(positions.shape[1], k=1)
+    pair_k, pair_idx = np.nonzero(pair_j[None, :] < counts[:, None])
+    return pair_k, positions[pair_k, pair_i[pair_idx]].T, positions[pair_k, pair_j[pair_idx]].T
 
 
 def _evaluate(

@@ -116,7 +116,7 @@ def azimuth_bin_of(east: float, north: float, base: NDArray, edge: NDArray) -> i
         k = phi if east >= 0.0 else 360 - phi
     else:
         k = 180 - phi if east >= 0.0 else 180 + phi
-    return k % 360
+    return k if k < 360 else 0  # k is in [0, 360]; a vector modulo would cost a division
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")

@@ -329,7 +329,10 @@ class PlacementProblem:
         self, population: Population | Sequence[ArrayLike] | ArrayLike, per_receiver: bool = False
     ) -> Any:
         """Average 3D PEB (metres) of each configuration over ROI receivers and snapshots."""
-        pop = self.as_population(population, allow_empty=True)
+        return self._avg_peb(self.as_population(population, allow_empty=True), per_receiver)
+
+    def _avg_peb(self, pop: Population, per_receiver: bool = False) -> Any:
+        """:meth:`avg_peb` of a population :meth:`as_population` has checked."""
         psi = self.errors.information_weights()
         return population_objective(
             self._sat,
@@ -379,7 +382,7 @@ class PlacementProblem:
         # is ConstraintSet.total_violation / is_feasible without evaluating everything again
         total = np.sum(list(violations.values()), axis=0)
         return Evaluation(
-            avg_peb_m=self.avg_peb(pop),
+            avg_peb_m=self._avg_peb(pop),
             n_haps=pop.counts.copy(),
             violations=violations,
             total_violation=total,

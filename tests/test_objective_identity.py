@@ -18,8 +18,8 @@ from hapsmodel import geodesy
 from hapsmodel.objective import (
     _BIN_BASE,
     _BIN_EDGE,
+    _TABLE_CELLS,
     ReceiverSet,
-    azimuth_bin_of,
     population_objective,
     population_objective_reference,
 )
@@ -29,6 +29,21 @@ from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim
 
 _FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
+def _azimuth_bin(east, north, base, edge):  # type: ignore[no-untyped-def]
+    ax, ay = abs(north), abs(east)
+    big, small = max(ax, ay), min(ax, ay)
+    a = small / big if big > 0.0 else 0.0
+    cell = min(int(a * _TABLE_CELLS), _TABLE_CELLS - 1)
+    j = base[cell] + (1 if a >= edge[cell] else 0)
+    phi = j if ax >= ay else 90 - j
+    if north >= 0.0:
+        k = phi if east >= 0.0 else 360 - phi
+    else:
+        k = 180 - phi if east >= 0.0 else 180 + phi
+    return k % 360
 
 
 @numba.njit(fastmath=_FASTMATH, cache=True)
@@ -49,7 +64,7 @@ def _fused_terms(pos, count, rx, enu, sin_sky, sin_mask, psi_los, psi_nlos, out)
                 continue
             east = e0 * ux + e1 * uy + e2 * uz
             north = n0 * ux + n1 * uy + n2 * uz
-            k = azimuth_bin_of(east, north, bin_base, bin_edge)
+            k = _azimuth_bin(east, north, bin_base, bin_edge)
             w = psi_los if sin_el > sin_sky[r, k] else psi_nlos
             wx, wy, wz = w * ux, w * uy, w * uz
             a00 += wx * ux
