@@ -10,7 +10,9 @@ population checks, constraint amounts, HAPS geometry, availability, LOS, FIM and
   (``PlacementProblem.avg_peb``) and the rest;
 * the FIM limit of this machine: the FIM/PEB kernel alone on precomputed HAPS geometry
   (``peb.population_peb``, as ``bench_peb``) for the same receivers, snapshots and
-  population, and the whole path's rate as a fraction of it;
+  population (its unit vectors and weights padded to 8 HAPS), and the whole path's rate as
+  a fraction of it - what the path could reach if geometry, constraints and decoding were
+  free;
 * the slow per-receiver reference (``np.linalg.inv`` per receiver and snapshot) and the
   largest relative difference from it.
 

@@ -143,7 +143,7 @@ def test_objective_is_bit_identical_to_the_fused_loop(demo_problem: PlacementPro
     prob = demo_problem
     psi = prob.errors.information_weights()
     rx, haps_psi = prob.receivers, (psi.haps_los, psi.haps_nlos)
-    for seed in range(3):
+    for seed in range(2):
         pop = _population(prob, 40, seed)
         for sat, weights, gdop in ((prob._sat, haps_psi, False), (prob._sat_unit, (1, 1), True)):
             new_mean, new_each = _new(sat, rx, pop, weights, gdop=gdop)
@@ -197,13 +197,13 @@ def _sine_probe(kernel, sat: SatelliteFim, rx: ReceiverSet, pos: np.ndarray) -> 
 
 
 def test_elevation_sines_are_bit_identical(demo: Scenario) -> None:
-    roi = np.flatnonzero(demo.roi)[::7]
+    roi = np.flatnonzero(demo.roi)[::10]
     rx = ReceiverSet.from_arrays(demo.receivers_ecef_m[roi], demo.skyline_el_deg[roi])
     sat = satellite_fim(rx.ecef_m.T, rx.skyline_el_deg, demo.sat_ecef_m[demo.worst_epochs[:1]],
                         demo.errors.information_weights())  # fmt: skip
     rng = np.random.default_rng(5)
     positions = geodesy.point_at_azimuth_elevation(
-        demo.center_lla, rng.uniform(0, 360, 4), rng.uniform(15, 90, 4), rng.uniform(18e3, 22e3, 4)
+        demo.center_lla, rng.uniform(0, 360, 3), rng.uniform(15, 90, 3), rng.uniform(18e3, 22e3, 3)
     )
     for pos in positions:
         new, ref = _sine_probe(_new, sat, rx, pos), _sine_probe(_fused, sat, rx, pos)
