@@ -17,7 +17,7 @@ from hapsmodel.solvers.rngstream import RawWords, choice_without_replacement, ne
 from hapsmodel.solvers.variation import variation
 
 
-@numba.njit
+@numba.njit(cache=True)
 def _script(words, state, ops, out_f, out_i):  # type: ignore[no-untyped-def]
     """Run draws: op (0, _, _) a double, (1, pop, size) a choice without replacement."""
     n_f = n_i = 0
