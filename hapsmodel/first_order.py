@@ -58,6 +58,9 @@ def nudged(start_m: NDArray[np.float64]) -> NDArray[np.float64]:
     constraints have no gradient at zero separation."""
     start_m = start_m.copy()
     n = start_m.shape[-2]
+    gaps = np.linalg.norm(start_m[..., :, None, :] - start_m[..., None, :, :], axis=-1)
+    if not (gaps[..., np.triu_indices(n, 1)[0], np.triu_indices(n, 1)[1]] < 1.0).any():
+        return start_m  # nothing coincides: no nudge (the common case, checked at once)
     for i in range(n):
         for j in range(i):
             close = np.linalg.norm(start_m[..., i, :] - start_m[..., j, :], axis=-1) < 1.0
