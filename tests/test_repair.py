@@ -180,3 +180,26 @@ def test_constrained_solve_is_deterministic_and_every_final_member_feasible(demo
         np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name))
     assert len(runs[0].pareto) >= 2 and np.all(runs[0].CV == 0.0)
     assert all(_feasible_numpy(prob, c.ecef_m, True) for c in runs[0].pareto)
+
+
+def test_nudged_moves_only_coincident_haps_as_the_pairwise_rule_does():
+    from hapsmodel.first_order import nudged
+
+    def reference(start_m: np.ndarray) -> np.ndarray:  # HAPS i moves once per close j < i
+        start_m = start_m.copy()
+        for i in range(start_m.shape[-2]):
+            for j in range(i):
+                close = np.linalg.norm(start_m[..., i, :] - start_m[..., j, :], axis=-1) < 1.0
+                angle = 2.399963 * i
+                step = np.array([np.cos(angle), np.sin(angle), 0.3])
+                start_m[..., i, :] += np.where(close[..., None], step, 0.0)
+        return start_m
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        k, n = int(rng.integers(1, 12)), int(rng.integers(1, 9))
+        P = rng.normal(size=(k, n, 3)) * 1e4
+        for _ in range(int(rng.integers(0, 3))):
+            a, b = rng.integers(0, n, 2)
+            P[rng.integers(0, k), a] = P[0, b] + rng.normal(size=3) * 0.3
+        assert np.array_equal(nudged(P), reference(P))
