@@ -20,8 +20,8 @@ Crossover (:func:`variable_sbx`, :func:`variable_blx`) works in four steps:
 
 With ``n_min = n_max = 1`` this is plain SBX / BLX-alpha on one real vector. Mutation is
 Deb's bounded polynomial mutation of whole blocks (:func:`polynomial_mutation`) and of the
-count (:func:`mutate_count`). :func:`variation_per_pair` applies crossover, mutation and
-repair to a mating pool pair by pair (:mod:`hapsmodel.solvers.variation`: all pairs at once).
+count (:func:`mutate_count`). :mod:`hapsmodel.solvers.pool` applies them to a mating pool
+pair by pair (the definition), :mod:`hapsmodel.solvers.variation` to all pairs at once.
 """
 
 from __future__ import annotations
@@ -36,7 +36,6 @@ from hapsmodel.solvers.matching import annd, as_blocks
 
 __all__ = [
     "blx_values",
-    "check_variation",
     "mutate_count",
     "pm_values",
     "polynomial_mutation",
@@ -44,7 +43,6 @@ __all__ = [
     "uniform_rows",
     "variable_blx",
     "variable_sbx",
-    "variation_per_pair",
 ]
 
 _EPS = 1e-14  # parents closer than this in a variable are copied by SBX (Deb's EPS)
@@ -386,114 +384,3 @@ def mutate_count(
     real = _pm(np.array([float(n)]), eta_m, np.array([float(n_min)]), np.array([float(n_max)]), rng)
     new_n = _round_count(real[0], n_min, n_max)
     return _resize(rows, new_n, lower, upper, rng), new_n
-
-
-# --------------------------------------------------------------------------- pool
-
-
-def check_variation(
-    pairs: NDArray, kinds: NDArray, cross: NDArray, mut: NDArray, n_max: int
-) -> None:
-    """Shape checks of the variation inputs (raises InvalidInputError)."""
-    K = len(pairs)
-    if pairs.shape != (K, 2) or kinds.shape != (K,) or cross.shape != (K,):
-        raise InvalidInputError("pairs must be (K, 2) with kinds and cross of shape (K,)")
-    if mut.shape != (2 * K, 1 + n_max):
-        raise InvalidInputError(f"mut must have shape {(2 * K, 1 + n_max)}, got {mut.shape}")
-    bad = sorted(set(kinds.tolist()) - {"sbx", "blx"})
-    if bad:
-        raise InvalidInputError(f"unknown crossover kind(s) {bad}; use 'sbx' or 'blx'")
-
-
-def variation_per_pair(
-    X: ArrayLike,
-    counts: ArrayLike,
-    pairs: ArrayLike,
-    kinds: ArrayLike,
-    cross: ArrayLike,
-    mut: ArrayLike,
-    eta_c: float,
-    eta_m: float,
-    problem: Any,
-    rng: np.random.Generator,
-    alpha: float = 0.5,
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Offspring of a mating pool: crossover, mutation and repair, one pair after another.
-
-    The reference definition; :func:`hapsmodel.solvers.variation.variation` gives the same
-    children (and leaves the generator in the same state) for the whole pool at once.
-
-    For pair ``k = (i, j)``: when ``cross[k]`` the parents are recombined with ``kinds[k]``
-    (``"sbx"``: :func:`variable_sbx` with ``eta_c``; ``"blx"``: :func:`variable_blx` with
-    ``alpha``), otherwise children ``2k`` and ``2k + 1`` are copies of parents ``i`` and
-    ``j``. Then for child ``c``: when ``mut[c, 0]`` its count is mutated
-    (:func:`mutate_count`); afterwards every row ``j < count`` with ``mut[c, 1 + j]`` gets
-    :func:`polynomial_mutation`. Finally ``problem.repair`` projects the offspring into the
-    feasible region.
-
-    Parameters
-    ----------
-    X : array_like (P, n_max, d)
-    counts : array_like (P,)
-    pairs : array_like of int (K, 2)
-    kinds : array_like of str (K,)
-        ``"sbx"`` or ``"blx"`` (a single string applies to all pairs).
-    cross : array_like of bool (K,)
-    mut : array_like of bool (2K, 1 + n_max)
-        Column 0 triggers count mutation, column ``1 + j`` block ``j``.
-    eta_c, eta_m : float
-    problem : SearchProblem
-    rng : numpy.random.Generator
-    alpha : float
-
-    Returns
-    -------
-    Xc : ndarray (2K, n_max, d)
-        NaN-padded, repaired.
-    counts_c : ndarray of int64 (2K,)
-    """
-    X = np.asarray(X, dtype=float)
-    counts = np.asarray(counts, dtype=np.int64)
-    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    K = len(pairs)
-    kinds = np.broadcast_to(np.asarray(kinds, dtype=str), (K,))
-    cross = np.asarray(cross, dtype=bool).reshape(-1)
-    mut = np.asarray(mut, dtype=bool)
-    n_min, n_max = int(problem.n_min), int(problem.n_max)
-    lower = np.asarray(problem.block_lower, float)
-    upper = np.asarray(problem.block_upper, float)
-    check_variation(pairs, kinds, cross, mut, n_max)
-    Xc = np.full((2 * K, n_max, X.shape[2]), np.nan)
-    counts_c = np.zeros(2 * K, dtype=np.int64)
-    for k, (i, j) in enumerate(pairs):
-        children = _cross_pair(X, counts, i, j, kinds[k], cross[k], eta_c, alpha, problem, rng)
-        for c, (blocks, n) in zip((2 * k, 2 * k + 1), children, strict=True):
-            rows = blocks[:n]
-            if mut[c, 0]:
-                rows, n = mutate_count(rows, n, eta_m, n_min, n_max, lower, upper, rng)
-            rows = polynomial_mutation(rows, mut[c, 1 : 1 + n], eta_m, lower, upper, rng)
-            Xc[c, :n] = rows
-            counts_c[c] = n
-    return problem.repair(Xc, counts_c), counts_c
-
-
-def _cross_pair(
-    X: NDArray,
-    counts: NDArray,
-    i: int,
-    j: int,
-    kind: str,
-    recombine: bool,
-    eta_c: float,
-    alpha: float,
-    problem: Any,
-    rng: np.random.Generator,
-) -> tuple[Child, Child]:
-    """The two children of parents ``i`` and ``j`` (copies when ``recombine`` is False)."""
-    ni, nj = int(counts[i]), int(counts[j])
-    if not recombine:
-        return (X[i].copy(), ni), (X[j].copy(), nj)
-    box = (problem.block_lower, problem.block_upper, int(problem.n_min), int(problem.n_max))
-    if kind == "sbx":
-        return variable_sbx(X[i], ni, X[j], nj, eta_c, *box, rng)
-    return variable_blx(X[i], ni, X[j], nj, alpha, *box, rng)

@@ -1,6 +1,6 @@
 """Variation of a whole mating pool at once, bit-identical to the per-pair operators.
 
-:func:`hapsmodel.solvers.operators.variation_per_pair` applies crossover, mutation and repair
+:func:`hapsmodel.solvers.pool.variation_per_pair` applies crossover, mutation and repair
 one pair after another in Python; its random numbers come from the solver's Generator in a
 fixed order. :func:`variation` produces the same children, bit for bit, in three stages:
 
@@ -37,12 +37,11 @@ from numpy.typing import ArrayLike, NDArray
 from hapsmodel.solvers.matching import _greedy_match
 from hapsmodel.solvers.operators import (
     blx_values,
-    check_variation,
     pm_values,
     sbx_values,
     uniform_rows,
-    variation_per_pair,
 )
+from hapsmodel.solvers.pool import pool_arrays, variation_per_pair
 from hapsmodel.solvers.rngstream import (
     RawWords,
     choice_without_replacement,
@@ -405,16 +404,10 @@ def variation(
     """Offspring of a mating pool: crossover, mutation and repair, for the whole pool at once.
 
     Same arguments and results (bit for bit, generator state included) as
-    :func:`hapsmodel.solvers.operators.variation_per_pair`, which documents the operators.
+    :func:`hapsmodel.solvers.pool.variation_per_pair`, which documents the operators.
     """
-    X = np.ascontiguousarray(X, dtype=float)
-    counts = np.ascontiguousarray(counts, dtype=np.int64)
-    pairs = np.ascontiguousarray(np.asarray(pairs, dtype=np.int64).reshape(-1, 2))
-    kinds = np.broadcast_to(np.asarray(kinds, dtype=str), (len(pairs),))
-    cross = np.asarray(cross, dtype=bool).reshape(-1)
-    mut = np.ascontiguousarray(mut, dtype=bool)
     n_min, n_max = int(problem.n_min), int(problem.n_max)
-    check_variation(pairs, kinds, cross, mut, n_max)
+    X, counts, pairs, kinds, cross, mut = pool_arrays(X, counts, pairs, kinds, cross, mut, n_max)
     lower = np.asarray(problem.block_lower, float)
     upper = np.asarray(problem.block_upper, float)
     params = (float(eta_c), float(eta_m), float(alpha), n_min, n_max)

@@ -11,7 +11,7 @@ from _problems import small_zdt1, start
 
 import hapsmodel.solvers.variation as pool
 from hapsmodel.solvers.mopso import MOPSOOptions
-from hapsmodel.solvers.operators import variation_per_pair
+from hapsmodel.solvers.pool import variation_per_pair
 from hapsmodel.solvers.population import mutation_triggers
 from hapsmodel.solvers.rngstream import RawWords, choice_without_replacement, next_double
 from hapsmodel.solvers.variation import variation
