@@ -1,9 +1,9 @@
 """Benchmark: non-dominated sorting, fronts, crowding and de-duplication at population 1600.
 
-Times :mod:`hapsmodel.solvers.sorting` against the implementations it replaced (kept below
-as the reference: peeling the dense P x P x M domination tensor, one bytes key per individual,
-a mask per front, the numpy crowding loop) on the same random inputs in the same run - the
-merged parents and children of a population of 800, two and three objectives, 20 %
+Times :mod:`hapsmodel.solvers.sorting` against the implementations it replaced (peeling the
+dense P x P x M domination tensor, ``sorting.peeled_ranks``; kept below: one bytes key per
+individual, a mask per front, the numpy crowding loop) on the same random inputs in the same
+run - the merged parents and children of a population of 800, two and three objectives, 20 %
 infeasible - checks that the results are identical and prints medians and ratios. Run from the
 repository root: ``python -m benchmarks.bench_sorting [--size 1600] [--repeats 15]``.
 """
@@ -18,22 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.solvers import sorting
-
-
-def old_sort(F: NDArray, CV: NDArray) -> NDArray[np.int64]:
-    """The replaced sort: peel the fronts of the dense domination matrix."""
-    D = sorting.dominates_matrix(F, CV)
-    n_dominators = D.sum(axis=0).astype(np.int64)
-    ranks = np.full(len(D), -1, dtype=np.int64)
-    remaining = np.ones(len(D), dtype=bool)
-    rank = 0
-    while remaining.any():
-        current = remaining & (n_dominators == 0)
-        ranks[current] = rank
-        remaining &= ~current
-        n_dominators -= D[current].sum(axis=0)
-        rank += 1
-    return ranks
 
 
 def old_fronts(ranks: NDArray) -> list[NDArray[np.int64]]:
@@ -109,7 +93,7 @@ def bench_case(size: int, n_obj: int, repeats: int, rng: np.random.Generator) ->
     members = sorting.fronts(ranks)
     uniq = sorting.unique_mask(F, X, counts)
     same = (
-        np.array_equal(ranks, old_sort(F, CV))
+        np.array_equal(ranks, sorting.peeled_ranks(F, CV))
         and all(map(np.array_equal, members, old_fronts(ranks)))
         and all(
             sorting.crowding_distance(F[m]).tobytes() == old_crowding(F[m]).tobytes()
@@ -123,7 +107,7 @@ def bench_case(size: int, n_obj: int, repeats: int, rng: np.random.Generator) ->
     )
     report(
         "fast_non_dominated_sort",
-        lambda: old_sort(F, CV),
+        lambda: sorting.peeled_ranks(F, CV),
         lambda: sorting.fast_non_dominated_sort(F, CV),
         repeats,
     )

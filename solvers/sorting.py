@@ -29,6 +29,7 @@ __all__ = [
     "fast_non_dominated_sort",
     "fronts",
     "normalized_crowding",
+    "peeled_ranks",
     "special_crowding_distance",
     "unique_mask",
 ]
@@ -82,6 +83,26 @@ def dominates_matrix(F: ArrayLike, CV: ArrayLike | None = None) -> NDArray[np.bo
         return dominates(F[:, None, :], None, F[None, :, :], None)
     cv = np.broadcast_to(np.asarray(CV, float).reshape(-1), (len(F),))
     return dominates(F[:, None, :], cv[:, None], F[None, :, :], cv[None, :])
+
+
+def peeled_ranks(F: ArrayLike, CV: ArrayLike | None = None) -> NDArray[np.int64]:
+    """Front index of every individual by peeling the fronts of :func:`dominates_matrix`.
+
+    The definition of :func:`fast_non_dominated_sort`'s ranks, in O(P^2 M) time and memory:
+    its tested reference, not for ranking a large population.
+    """
+    D = dominates_matrix(F, CV)
+    n_dominators = D.sum(axis=0).astype(np.int64)
+    ranks = np.full(len(D), -1, dtype=np.int64)
+    remaining = np.ones(len(D), dtype=bool)
+    rank = 0
+    while remaining.any():
+        current = remaining & (n_dominators == 0)
+        ranks[current] = rank
+        remaining &= ~current
+        n_dominators -= D[current].sum(axis=0)
+        rank += 1
+    return ranks
 
 
 @numba.njit(cache=True)

@@ -1,8 +1,9 @@
 """Non-dominated sorting, crowding and de-duplication.
 
 Hand-checked small cases, and the compiled implementations against the brute-force
-definitions they replaced (kept here: peeling the fronts of the dense domination matrix, one
-mask per front, the numpy crowding loop, a set of bytes keys) on random and degenerate inputs.
+definitions they replaced (peeling the fronts of the dense domination matrix,
+``sorting.peeled_ranks``; kept here: one mask per front, the numpy crowding loop, a set of bytes
+keys) on random and degenerate inputs.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from hapsmodel.solvers.sorting import (
     fast_non_dominated_sort,
     fronts,
     normalized_crowding,
+    peeled_ranks,
     special_crowding_distance,
     unique_mask,
 )
@@ -141,22 +143,6 @@ def test_unique_mask_sorts_rows_lexicographically():
 # ---- brute-force references: the implementations the compiled ones replaced ----------------
 
 
-def peel(F: np.ndarray, CV: np.ndarray | None = None) -> np.ndarray:
-    """Ranks by peeling the fronts of the dense constrained-domination matrix."""
-    D = dominates_matrix(F, CV)
-    n_dominators = D.sum(axis=0).astype(np.int64)
-    ranks = np.full(len(D), -1, dtype=np.int64)
-    remaining = np.ones(len(D), dtype=bool)
-    rank = 0
-    while remaining.any():
-        current = remaining & (n_dominators == 0)
-        ranks[current] = rank
-        remaining &= ~current
-        n_dominators -= D[current].sum(axis=0)
-        rank += 1
-    return ranks
-
-
 def fronts_by_mask(ranks: np.ndarray) -> list[np.ndarray]:
     """One mask per rank from 0 to the largest."""
     ranks = np.asarray(ranks, dtype=np.int64)
@@ -221,7 +207,7 @@ def test_sort_matches_peeling_on_degenerate_populations(pop):
     F, CV = pop
     ranks = fast_non_dominated_sort(F, CV)
     assert ranks.dtype == np.int64
-    np.testing.assert_array_equal(ranks, peel(F, CV))
+    np.testing.assert_array_equal(ranks, peeled_ranks(F, CV))
 
 
 @pytest.mark.parametrize("M", [2, 3, 5])
@@ -232,8 +218,8 @@ def test_sort_matches_peeling_on_random_populations(P, M):
     gridded = rng.integers(0, 6, (P, M)).astype(float)  # ties in every objective
     CV = np.where(rng.random(P) < 0.3, rng.integers(1, 5, P) / 2.0, 0.0)  # tied violations
     for F in (continuous, gridded):
-        np.testing.assert_array_equal(fast_non_dominated_sort(F), peel(F))
-        np.testing.assert_array_equal(fast_non_dominated_sort(F, CV), peel(F, CV))
+        np.testing.assert_array_equal(fast_non_dominated_sort(F), peeled_ranks(F))
+        np.testing.assert_array_equal(fast_non_dominated_sort(F, CV), peeled_ranks(F, CV))
 
 
 def test_sort_two_objectives_large_population_matches_peeling():
@@ -241,7 +227,7 @@ def test_sort_two_objectives_large_population_matches_peeling():
     F = np.round(rng.random((1200, 2)), 2)  # about 60 fronts, ties and duplicates
     CV = np.where(rng.random(1200) < 0.2, rng.integers(1, 30, 1200), 0.0)
     ranks = fast_non_dominated_sort(F, CV)
-    np.testing.assert_array_equal(ranks, peel(F, CV))
+    np.testing.assert_array_equal(ranks, peeled_ranks(F, CV))
     assert ranks.max() > 40
 
 
