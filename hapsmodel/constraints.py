@@ -6,9 +6,10 @@ A :class:`ConstraintSet` holds the built-in constraints of one
 followed by user constraints compiled with
 :func:`hapsmodel.compiled_constraint.compile_constraint`; :meth:`ConstraintSet.violations`
 reports every constraint's violation amount for a whole population, each constraint in one
-batched call: the built-ins replayed in numba (:class:`~hapsmodel.sx_replay.SxReplay`, bit
-for bit what CasADi computes), user constraints by CasADi on numpy memory. The factories
-(:func:`min_separation_m`, :func:`min_separation_deg`, :func:`azimuth_keep_out`,
+batched call: per-HAPS and pair constraints replayed in numba
+(:class:`~hapsmodel.sx_replay.SxReplay`, bit for bit what CasADi computes), configuration
+constraints and those of operations the replay does not know by CasADi on numpy memory.
+The factories (:func:`min_separation_m`, :func:`min_separation_deg`, :func:`azimuth_keep_out`,
 :func:`max_slant_range_m`) build named user constraints.
 """
 
@@ -115,6 +116,8 @@ class ConstraintSet:
             )
         constraint = compile_constraint(fn, kind, name, units=units, counts=counts)
         self._constraints.append(constraint)
+        if constraint.kind != "configuration":  # compiled per count: CasADi evaluates it
+            self._replays[constraint.name] = SxReplay.from_function(constraint.function)
         self._derived.clear()
         return constraint
 
@@ -183,7 +186,7 @@ class ConstraintSet:
             not apply (no HAPS, no pair), so a configuration is feasible exactly when all its
             amounts are 0.
             Each constraint is evaluated in one batched call over all HAPS or pairs of the
-            whole population (the built-ins replayed in numba, the others with
+            whole population (replayed in numba when its operations allow, else with
             ``Function.map``); configuration constraints once per count.
         """
         positions, counts_arr = _population(positions_ecef_m, counts)
@@ -201,7 +204,10 @@ class ConstraintSet:
                 _scatter_max(amount, haps_k, _evaluate(constraint, [haps]))
             elif constraint.kind == "pair":
                 pair_k, first, second = pairs = pairs or _pairs(positions, counts_arr)
-                if pair_k.size:
+                if pair_k.size and replay is not None:
+                    g = replay(np.vstack([first, second]))
+                    _max_amounts(g, constraint.is_equality, pair_k, amount)
+                elif pair_k.size:
                     _scatter_max(amount, pair_k, _evaluate(constraint, [first, second]))
             elif constraint.kind == "configuration":
                 _configuration_amounts(constraint, positions, counts_arr, amount)

@@ -3,9 +3,11 @@
 :func:`constraint_rows` stacks every constraint of a :class:`ConstraintSet` on the HAPS of
 one configuration (the constraints of the IPOPT projection in :mod:`hapsmodel.projection`).
 :func:`first_order_projection` moves many configurations of one HAPS count at once towards
-their nearest feasible configuration with a few SQP steps on those rows: the rows, their
-Jacobians and the curvature of the multiplier-weighted rows come from CasADi in one mapped
-call per step, the active-set step itself is a numba kernel over all configurations.
+their nearest feasible configuration with a few SQP steps on those rows. The whole loop is
+one numba call: the rows, their Jacobians and the curvature of the multiplier-weighted rows
+come from the per-constraint programs of :mod:`hapsmodel.row_terms`, replayed in numba.
+When a constraint uses an operation the replay does not know, the same steps run in a
+Python loop on one dense CasADi function of every row (one mapped call per step).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from hapsmodel.compiled_constraint import FEASIBILITY_TOL
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.row_terms import RowTerms, evaluate_rows
 
 __all__ = ["constraint_rows", "first_order_projection", "nudged"]
 
@@ -25,6 +28,8 @@ _STEPS = 30  # SQP steps at most
 _SETTLED_M = 1e-3  # a configuration has settled when no coordinate moves more than this
 _RIDGE = 1e-12  # keeps the normal equations of dependent active rows regular
 _MIN_CURVATURE = 1e-6  # smallest Cholesky pivot of the Lagrangian Hessian taken as convex
+_PENALTIES = (1.0, 10.0, 100.0, 1000.0)  # augmented-Lagrangian weights tried when it is not
+_TRUST_M = 10e3  # a step moves no coordinate further: the linearised rows are trusted that far
 
 
 def constraint_rows(
@@ -59,7 +64,7 @@ def nudged(start_m: NDArray[np.float64]) -> NDArray[np.float64]:
     start_m = start_m.copy()
     n = start_m.shape[-2]
     gaps = np.linalg.norm(start_m[..., :, None, :] - start_m[..., None, :, :], axis=-1)
-    if not (gaps[..., np.triu_indices(n, 1)[0], np.triu_indices(n, 1)[1]] < 1.0).any():
+    if not np.triu(gaps < 1.0, 1).any():
         return start_m  # nothing coincides: no nudge (the common case, checked at once)
     for i in range(n):
         for j in range(i):
@@ -142,6 +147,27 @@ def _cho_solve(low: NDArray, b: NDArray) -> NDArray:
 
 
 @numba.njit(cache=True)
+def _lagrangian_factor(hessian: NDArray, unit: NDArray) -> tuple[NDArray, float]:
+    """Cholesky factor of the Lagrangian Hessian for the step, and the penalty ``rho``.
+
+    ``hessian`` itself when convex; else ``hessian + rho unit^T unit`` for the first of
+    ``rho`` = 1, 10, 100, 1000 that is: that matrix is positive definite when the Hessian
+    is on the null space of the active rows, and gives the same step (the multipliers shift
+    by ``rho`` times the active rows' values). The identity (a Gauss-Newton step) when none
+    is.
+    """
+    low, convex = _cholesky(hessian, _MIN_CURVATURE)
+    if convex:
+        return low, 0.0
+    penalty = unit.T @ unit
+    for rho in _PENALTIES:
+        low, convex = _cholesky(hessian + rho * penalty, _MIN_CURVATURE)
+        if convex:
+            return low, rho
+    return np.eye(hessian.shape[0]), 0.0
+
+
+@numba.njit(cache=True)
 def _sqp_step(
     anchor: NDArray,
     z: NDArray,
@@ -170,9 +196,7 @@ def _sqp_step(
         active = (scale > 0.0) & ((hold[k] > 0) | (g[k] < -FEASIBILITY_TOL) | near)
         rows = np.flatnonzero(active)
         unit = jac[k][rows] / scale[rows][:, None]
-        low, convex = _cholesky(eye - curvature[k], _MIN_CURVATURE)
-        if not convex:
-            low = eye.copy()
+        low, rho = _lagrangian_factor(eye - curvature[k], unit)
         inv_at = _cho_solve(low, unit.T.copy())  # H^-1 A^T, (c, w)
         inv_r = _cho_solve(low, (z[k] - anchor[k]).reshape(c, 1)).ravel()
         normal = unit @ inv_at + _RIDGE * np.eye(rows.size)
@@ -184,7 +208,12 @@ def _sqp_step(
             out[k] = np.nan
             continue
         mu = _cho_solve(low_n, rhs.reshape(-1, 1)).ravel()
-        out[k] = z[k] + inv_at @ mu - inv_r
+        move = inv_at @ mu - inv_r
+        longest = np.abs(move).max()
+        if longest > _TRUST_M:
+            move *= _TRUST_M / longest
+        out[k] = z[k] + move
+        mu += rho * g[k][rows] / scale[rows]  # the multipliers of the Hessian itself
         for a in range(rows.size):
             hold[k, rows[a]] = 1 if mu[a] > 0.0 else -1
             lam[k, rows[a]] = mu[a] / scale[rows[a]]
@@ -199,14 +228,19 @@ def first_order_projection(
     Solves the problem of :func:`hapsmodel.projection.project_configuration`,
     ``min sum_i |p_i - p0_i|^2`` s.t. every constraint row of the set (built-in, per-HAPS,
     pair and configuration), for K configurations at once. Each step evaluates the rows,
-    their Jacobians and the multiplier-weighted curvature (CasADi, one mapped call over the
-    running configurations) and moves every configuration to the solution of its quadratic
+    their Jacobians and the multiplier-weighted curvature at the running configurations
+    (see the module notes) and moves every configuration to the solution of its quadratic
     model with the active rows linearised (violated or at the boundary, plus those with a
-    positive multiplier in the last step; equalities always). The first step, without
-    multipliers, is a plain Gauss-Newton projection. A configuration has settled when no
-    coordinate moves more than 1 mm in a step: such a fixed point is a KKT point of the
-    projection, so on well-posed cases it agrees with IPOPT's local optimum. Feasibility is
-    not checked here: the search repair keeps a result only when every constraint holds.
+    positive multiplier in the last step; equalities always). The model's Hessian is the
+    Lagrangian's when that is convex, else the Lagrangian's plus ``rho A^T A`` of the active
+    rows (same step; convex when the Lagrangian is on their null space), else the identity
+    (a Gauss-Newton step); the first step, without multipliers, is a plain Gauss-Newton
+    projection. No coordinate moves more than 10 km in a step (a trust radius: far
+    violations are repaired in several linearisations, not one long extrapolation). A
+    configuration has settled when no coordinate moves more than 1 mm in a step: such a
+    fixed point is a KKT point of the projection, so on well-posed cases it agrees with
+    IPOPT's local optimum. Feasibility is not checked here: the search repair keeps a
+    result only when every constraint holds.
 
     Parameters
     ----------
@@ -229,26 +263,69 @@ def first_order_projection(
     k, n, _ = anchor.shape
     if k == 0 or n == 0:
         return anchor.copy()
-    rows, equality = constraint_set.cached(
-        ("first_order_rows", n), lambda: _build_rows(constraint_set, n)
-    )
+    terms = constraint_set.cached(("row_terms", n), lambda: RowTerms.build(constraint_set, n))
+    if terms is None:
+        rows, equality = constraint_set.cached(
+            ("first_order_rows", n), lambda: _build_rows(constraint_set, n)
+        )
+    else:
+        equality = terms.equality
     flat, z = anchor.reshape(k, 3 * n), nudged(anchor).reshape(k, 3 * n)
     hold, lam = np.zeros((k, equality.size), np.int8), np.zeros((k, equality.size))
-    settled, running = np.zeros(k, bool), np.arange(k)
+    settled = np.zeros(k, bool)
+    if terms is not None:
+        program = (terms.code, terms.constants, terms.programs, terms.terms, terms.haps)
+        _drive(program, flat, z, hold, lam, equality, settled)
+    else:
+        running = np.arange(k)
+        for _ in range(_STEPS):
+            if running.size == 0:
+                break
+            g, jac, curvature = _rows(constraint_set, rows, z[running], lam[running])
+            running = _advance(flat, z, g, jac, curvature, hold, lam, equality, running, settled)
+    z[~settled] = np.nan
+    return z.reshape(k, n, 3)
+
+
+@numba.njit(cache=True)
+def _advance(flat, z, g, jac, curvature, hold, lam, equality, running, settled):  # type: ignore[no-untyped-def]
+    """One SQP step (:func:`_sqp_step`) of the configurations ``running``, whose rows,
+    Jacobians and curvatures at ``z[running]`` are ``g``, ``jac`` and ``curvature``; updates
+    ``z``, ``hold``, ``lam`` and ``settled`` in place and returns the configurations still
+    running (not settled, finite)."""
+    finite = np.empty(running.size, np.bool_)
+    for a in range(running.size):
+        finite[a] = np.isfinite(g[a]).all() and np.isfinite(jac[a]).all()
+        finite[a] = finite[a] and np.isfinite(curvature[a]).all()
+    kept = np.flatnonzero(finite)
+    run = running[kept]
+    held, multipliers = hold[run], lam[run]
+    for r in np.flatnonzero(equality):
+        held[:, r] = 1
+    step = _sqp_step(flat[run], z[run], g[kept], jac[kept], curvature[kept], held, multipliers)
+    still = np.zeros(run.size, np.bool_)
+    for a in range(run.size):
+        hold[run[a]], lam[run[a]] = held[a], multipliers[a]
+        done = np.abs(step[a] - z[run[a]]).max() <= _SETTLED_M
+        z[run[a]] = step[a]
+        settled[run[a]] = done
+        still[a] = not done and np.isfinite(step[a]).all()
+    return run[still]
+
+
+@numba.njit(cache=True)
+def _drive(program, flat, z, hold, lam, equality, settled):  # type: ignore[no-untyped-def]
+    """The SQP loop of :func:`first_order_projection` with the rows of every running
+    configuration assembled from the row terms ``program`` (code, constants, programs,
+    terms, HAPS of :class:`~hapsmodel.row_terms.RowTerms`) at every step."""
+    c, m = z.shape[1], equality.size
+    running = np.arange(z.shape[0])
     for _ in range(_STEPS):
         if running.size == 0:
             break
-        g, jac, curvature = _rows(constraint_set, rows, z[running], lam[running])
-        finite = np.isfinite(g).all(axis=1) & np.isfinite(jac).all(axis=(1, 2))
-        finite &= np.isfinite(curvature).all(axis=(1, 2))
-        running = running[finite]
-        held, multipliers = np.where(equality, 1, hold[running]).astype(np.int8), lam[running]
-        model = (flat[running], z[running], g[finite], jac[finite], curvature[finite])
-        step = _sqp_step(*model, held, multipliers)
-        hold[running], lam[running] = held, multipliers
-        done = np.abs(step - z[running]).max(axis=1, initial=0.0) <= _SETTLED_M
-        z[running] = step
-        settled[running[done]] = True
-        running = running[~done & np.isfinite(step).all(axis=1)]
-    z[~settled] = np.nan
-    return z.reshape(k, n, 3)
+        g, jac = np.empty((running.size, m)), np.empty((running.size, m, c))
+        curvature = np.empty((running.size, c, c))
+        for a in range(running.size):
+            k = running[a]
+            evaluate_rows(*program, z[k], lam[k], g[a], jac[a], curvature[a])
+        running = _advance(flat, z, g, jac, curvature, hold, lam, equality, running, settled)

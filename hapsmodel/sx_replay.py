@@ -3,9 +3,11 @@
 An SX :class:`casadi.Function` is a list of scalar instructions on a work vector. Replaying
 that list with the same IEEE operations (``+ - * /``, ``sqrt`` exactly rounded, ``atan2`` and
 ``pow`` from the same C library CasADi calls) gives the same bits as
-``function.map(n)(points)``, without CasADi's per-call conversions. Only instruction lists
-made of the operations below are replayed (:meth:`SxReplay.from_function` returns None for
-anything else), and none when numba maps loops of math calls to SVML (whose ``atan2`` and
+``function.map(n)(points)``, without CasADi's per-call conversions; :func:`replay` is the
+compiled kernel, callable from other numba code (the batched SQP of
+:mod:`hapsmodel.first_order` evaluates its rows with it inside its own loop). Only instruction
+lists made of the operations below are replayed (:meth:`SxReplay.from_function` returns None
+for anything else), and none when numba maps loops of math calls to SVML (whose ``atan2`` and
 ``pow`` differ from the C library's in the last bit).
 """
 
@@ -18,7 +20,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SxReplay"]
+__all__ = ["SxReplay", "replay", "replay_point"]
 
 _CONST, _INPUT, _OUTPUT, _ADD, _SUB, _MUL, _DIV, _NEG, _SQ, _TWICE, _INV, _SQRT = range(12)
 _FABS, _ATAN2, _POW = 12, 13, 14
@@ -44,18 +46,20 @@ _OPCODES = {
 
 @dataclass(frozen=True)
 class SxReplay:
-    """The instruction list of one SX function with dense inputs and one dense output.
+    """The instruction list of one SX function with dense inputs and dense outputs.
 
     Attributes
     ----------
     code : ndarray (K, 4) int
         Per instruction: operation, destination, first and second operand. Work rows are
         destinations and operands; an input instruction's first operand is the row of the
-        stacked inputs, an output instruction's destination the row of the output.
+        stacked inputs, an output instruction's destination the row of the stacked outputs
+        (each output's elements in CasADi's column-major order, the outputs one after the
+        other).
     constants : ndarray (K,)
         The value of each constant instruction.
     n_work, n_out : int
-        Work vector length and output length (the output's rows).
+        Work vector length and the stacked outputs' length.
     """
 
     code: NDArray[np.int64]
@@ -67,15 +71,13 @@ class SxReplay:
     def from_function(cls, function: ca.Function) -> SxReplay | None:
         """The replay of ``function``, or None if it cannot be replayed exactly."""
         dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in()))
-        if (
-            numba.config.USING_SVML
-            or not function.is_a("SXFunction")
-            or function.n_out() != 1
-            or not dense
-            or not function.sparsity_out(0).is_dense()
-        ):
+        dense &= all(function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+        if numba.config.USING_SVML or not function.is_a("SXFunction") or not dense:
             return None
-        offsets = np.cumsum([0] + [function.nnz_in(i) for i in range(function.n_in())])
+        offsets = (
+            np.cumsum([0] + [function.nnz_in(i) for i in range(function.n_in())]),
+            np.cumsum([0] + [function.nnz_out(i) for i in range(function.n_out())]),
+        )
         rows, constants = [], []
         for k in range(function.n_instructions()):
             op = function.instruction_id(k)
@@ -87,27 +89,60 @@ class SxReplay:
             np.array(rows, np.int64).reshape(-1, 4),
             np.array(constants, float),
             int(function.sz_w()),
-            int(function.nnz_out(0)),
+            int(offsets[1][-1]),
         )
 
     def __call__(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Output (n_out, N) at N points given as stacked inputs (n_in, N), C-contiguous."""
+        """Stacked outputs (n_out, N) at N points given as stacked inputs (n_in, N),
+        C-contiguous."""
         work = np.empty((self.n_work, points.shape[1]))
         out = np.empty((self.n_out, points.shape[1]))
-        _replay(self.code, self.constants, points, work, out)
+        replay(self.code, self.constants, points, work, out)
         return out
 
 
-def _row(function: ca.Function, k: int, op: int, offsets: NDArray[np.int64]) -> list[int]:
-    """``[operation, destination, operand, operand]`` of instruction ``k``."""
+def _row(
+    function: ca.Function, k: int, op: int, offsets: tuple[NDArray[np.int64], NDArray[np.int64]]
+) -> list[int]:
+    """``[operation, destination, operand, operand]`` of instruction ``k`` (``offsets``: where
+    each input and each output starts in the stacked inputs and outputs)."""
     operands = list(function.instruction_input(k))
     destination = list(function.instruction_output(k))
     if op == ca.OP_INPUT:  # operands: input index, element; destination: work row
-        return [_INPUT, destination[0], int(offsets[operands[0]] + operands[1]), 0]
-    if op == ca.OP_OUTPUT:  # destination: output index (0), element; operand: work row
-        return [_OUTPUT, destination[1], operands[0], 0]
+        return [_INPUT, destination[0], int(offsets[0][operands[0]] + operands[1]), 0]
+    if op == ca.OP_OUTPUT:  # destination: output index, element; operand: work row
+        return [_OUTPUT, int(offsets[1][destination[0]] + destination[1]), operands[0], 0]
     first, second = [*operands, 0, 0][:2]
     return [_OPCODES[op], destination[0], first, second]
+
+
+@numba.njit(error_model="numpy", inline="always")
+def _scalar(op, a, b):  # type: ignore[no-untyped-def]
+    """One arithmetic instruction on scalars: the operations of :func:`_apply` one point at a
+    time (both are tested against CasADi)."""
+    if op == _MUL:  # the most frequent operations first
+        return a * b
+    if op == _ADD:
+        return a + b
+    if op == _DIV:
+        return a / b
+    if op == _SUB:
+        return a - b
+    if op == _TWICE:
+        return 2.0 * a
+    if op == _NEG:
+        return -a
+    if op == _SQ:
+        return a * a
+    if op == _INV:
+        return 1.0 / a
+    if op == _SQRT:
+        return np.sqrt(a)
+    if op == _FABS:
+        return abs(a)
+    if op == _ATAN2:
+        return np.arctan2(a, b)
+    return a**b  # _POW
 
 
 @numba.njit(error_model="numpy", cache=True)
@@ -155,7 +190,11 @@ def _apply(op, dst, a, b, constant):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(error_model="numpy", cache=True)
-def _replay(code, constants, points, work, out):  # type: ignore[no-untyped-def]
+def replay(code, constants, points, work, out):  # type: ignore[no-untyped-def]
+    """Run the instruction list ``code`` (with ``constants``) at the N columns of ``points``
+    (stacked inputs, n_in x N) into ``out`` (stacked outputs, n_out x N), using ``work``
+    (n_work x N) as the work vector: one instruction over all points at a time (the
+    operations of :func:`_apply`)."""
     for k in range(code.shape[0]):
         op, dst, a, b = code[k, 0], code[k, 1], code[k, 2], code[k, 3]
         if op == _INPUT:
@@ -164,3 +203,19 @@ def _replay(code, constants, points, work, out):  # type: ignore[no-untyped-def]
             out[dst] = work[a]
         else:
             _apply(op, work[dst], work[a], work[b], constants[k])
+
+
+@numba.njit(error_model="numpy", cache=True)
+def replay_point(code, constants, point, work, out):  # type: ignore[no-untyped-def]
+    """:func:`replay` at one point: ``point`` (n_in,), ``work`` (n_work,), ``out`` (n_out,);
+    faster than :func:`replay` on one column, since no instruction takes a row view."""
+    for k in range(code.shape[0]):
+        op, dst, a, b = code[k, 0], code[k, 1], code[k, 2], code[k, 3]
+        if op > _OUTPUT:
+            work[dst] = _scalar(op, work[a], work[b])
+        elif op == _INPUT:
+            work[dst] = point[a]
+        elif op == _OUTPUT:
+            out[dst] = work[a]
+        else:
+            work[dst] = constants[k]

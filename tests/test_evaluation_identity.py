@@ -26,7 +26,7 @@ from hapsmodel.region import Region
 from hapsmodel.region_constraints import builtin_constraints
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers.search import HapsSearchProblem
-from hapsmodel.sx_replay import SxReplay
+from hapsmodel.sx_replay import SxReplay, replay_point
 
 REGIONS = [
     Region((40.7075, -74.0113, 10.0)),
@@ -84,10 +84,30 @@ def test_every_replayed_operation_matches_casadi() -> None:
     ys = rng.normal(0, 3, (2, 3000))
     replay = SxReplay.from_function(function)
     assert replay is not None
-    out = replay(np.ascontiguousarray(np.vstack([xs, ys])))
+    stacked = np.ascontiguousarray(np.vstack([xs, ys]))
+    out = replay(stacked)
     ref = _casadi(function, xs, ys)
     np.testing.assert_array_equal(out, ref)
     assert np.isnan(ref).any() and np.isinf(ref).any()  # the special values are exercised
+    one = np.empty(replay.n_out)  # the point-at-a-time kernel gives the same bits
+    for i in range(0, 3000, 7):
+        point, work = stacked[:, i].copy(), np.empty(replay.n_work)
+        replay_point(replay.code, replay.constants, point, work, one)
+        np.testing.assert_array_equal(one, ref[:, i])
+
+
+def test_functions_with_several_outputs_replay_them_stacked() -> None:
+    x = ca.SX.sym("x", 3)
+    g = ca.vertcat(ca.norm_2(x) - 1.0, x[0] * x[1])
+    function = ca.Function("rows", [x], [g, ca.densify(ca.jacobian(g, x)), ca.sqrt(x[2])])
+    replay = SxReplay.from_function(function)
+    assert replay is not None and replay.n_out == 2 + 6 + 1
+    xs = np.random.default_rng(4).normal(0, 2, (3, 500))
+    out = replay(np.ascontiguousarray(xs))
+    value, jac, root = (np.asarray(e) for e in function.map(500)(ca.DM(xs)))
+    # a point's Jacobian is columns 3i..3i+2 of the mapped output; stacked column-major
+    jac_rows = jac.reshape(2, 500, 3).transpose(2, 0, 1).reshape(6, 500)
+    np.testing.assert_array_equal(out, np.vstack([value, jac_rows, root]))
 
 
 def test_functions_with_other_operations_are_not_replayed() -> None:
@@ -138,6 +158,8 @@ def test_violations_equal_the_casadi_evaluation(demo: Scenario) -> None:
     pos[np.arange(8)[None] >= counts[:, None]] = np.nan
     got = prob.constraints.violations(pos, counts)
     ref = _reference_violations(prob.constraints, pos, counts)
+    replayed = [c.name for c in prob.constraints.user_constraints if c.kind != "configuration"]
+    assert all(SxReplay.from_function(prob.constraints[name].function) for name in replayed)
     assert list(got) == list(ref)
     for name in ref:
         np.testing.assert_array_equal(got[name], ref[name], err_msg=name)
