@@ -22,7 +22,13 @@ from hapsmodel import geodesy
 from hapsmodel.peb import SatelliteFim, peb_reference, snapshot_mean
 from hapsmodel.sources import source_geometry
 
-__all__ = ["ReceiverSet", "population_objective", "population_objective_reference"]
+__all__ = [
+    "ReceiverSet",
+    "haps_terms",
+    "haps_weights",
+    "population_objective",
+    "population_objective_reference",
+]
 
 _FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 _TABLE_CELLS = 4096
@@ -156,6 +162,14 @@ def _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos):  # type: igno
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
+def haps_weights(px, py, pz, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, unit, bins):  # type: ignore[no-untyped-def]
+    """Passes 1 and 2 for one HAPS at ``(px, py, pz)``: ``unit`` (4, R) receives the unit
+    vectors from every receiver and the information weight (0 where unavailable)."""
+    _directions(px, py, pz, rx, enu, unit, bins)
+    _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos)
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
 def _accumulate(unit, out):  # type: ignore[no-untyped-def]
     """Pass 3, vectorized over receivers: add one HAPS's 10 FIM terms to ``out`` (10, R)."""
     for r in range(unit.shape[1]):
@@ -174,7 +188,7 @@ def _accumulate(unit, out):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
-def _haps_terms_geometry(pos, count, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
+def haps_terms(pos, count, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
     """FIM terms (10, R) of the first ``count`` HAPS at ``pos`` (H, 3) for all receivers.
 
     HAPS outside, receivers inside, in three passes per HAPS so that two of them vectorize;
@@ -185,8 +199,8 @@ def _haps_terms_geometry(pos, count, rx, enu, sky_by_bin, sin_mask, psi_los, psi
     bins = np.empty(rx.shape[1], np.int64)
     out[:] = 0.0
     for h in range(count):
-        _directions(pos[h, 0], pos[h, 1], pos[h, 2], rx, enu, unit, bins)
-        _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos)
+        haps_weights(pos[h, 0], pos[h, 1], pos[h, 2], rx, enu, sky_by_bin, sin_mask,
+                     psi_los, psi_nlos, unit, bins)  # fmt: skip
         _accumulate(unit, out)
 
 
@@ -208,7 +222,7 @@ def _population_kernel(
 ):
     for p in numba.prange(pos.shape[0]):
         hc = np.empty((10, rx.shape[1]))
-        _haps_terms_geometry(
+        haps_terms(
             pos[p], counts[p], rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, hc
         )
         each = out_each[p] if per_receiver else out_each[0]

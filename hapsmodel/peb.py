@@ -34,9 +34,11 @@ __all__ = [
     "FIM_TERMS",
     "RCOND",
     "SatelliteFim",
+    "fim_inverse_entries",
     "fim_reference",
     "fim_terms",
     "gdop_reference",
+    "peb_from_terms",
     "peb_reference",
     "population_gdop",
     "population_peb",
@@ -260,6 +262,36 @@ def _gdop_value(t: tuple) -> float:
         + 2.0 * (k01 * b0 * b1 + k02 * b0 * b2 + k12 * b1 * b2)
     )
     return np.sqrt(c * trace_adj / det + 1.0 / c + bkb / (c * det))
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
+def peb_from_terms(a00, a01, a02, a11, a12, a22, b0, b1, b2, c):  # type: ignore[no-untyped-def]
+    """PEB of one FIM given by its 10 terms (inf when singular), as the population kernels."""
+    return _peb_value((a00, a01, a02, a11, a12, a22, b0, b1, b2, c))
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
+def fim_inverse_entries(t, out):  # type: ignore[no-untyped-def]
+    """Entries of the inverse of the FIM with terms ``t`` (10,) into ``out`` (10,): the
+    upper triangle row by row (00 01 02 03 11 12 13 22 23 33). By blocks, with ``M = c A -
+    b b^T``: position block ``c adj(M) / det(M)``, position-clock column ``-adj(M) b /
+    det(M)``, clock entry ``1/c + b^T adj(M) b / (c det(M))``. Returns False (and zeros)
+    when the FIM is singular by the kernels' condition test."""
+    terms = (t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9])
+    trace_m, k00, k11, k22, k01, k02, k12, det = _schur(terms)
+    c, b0, b1, b2 = t[9], t[6], t[7], t[8]
+    if not _regular(c, trace_m, k00 + k11 + k22, det):
+        out[:] = 0.0
+        return False
+    f = c / det
+    q0 = -(k00 * b0 + k01 * b1 + k02 * b2) / det
+    q1 = -(k01 * b0 + k11 * b1 + k12 * b2) / det
+    q2 = -(k02 * b0 + k12 * b1 + k22 * b2) / det
+    out[0], out[1], out[2], out[3] = f * k00, f * k01, f * k02, q0
+    out[4], out[5], out[6] = f * k11, f * k12, q1
+    out[7], out[8] = f * k22, q2
+    out[9] = (1.0 - (b0 * q0 + b1 * q1 + b2 * q2)) / c
+    return True
 
 
 @numba.njit(fastmath=_FASTMATH, cache=True)

@@ -120,6 +120,10 @@ CASES: list[tuple[str, list[str], str]] = [
     ("evaluate-empty-roi", ["evaluate", "{no_roi}"], r"selects no receiver"),
     # solve: options
     ("solve-unknown-solver", ["solve", "{scenario}", "--solver", "nope"], r"unknown solver 'nope'"),
+    ("solve-greedy-az-0", ["solve", "{scenario}", "--solver", "greedy", "--grid-az-deg", "0"], r"az_step_deg must be > 0"),
+    ("solve-greedy-el-negative", ["solve", "{scenario}", "--solver", "greedy", "--grid-el-deg", "-1"], r"el_step_deg must be > 0"),
+    ("solve-greedy-alt-0", ["solve", "{scenario}", "--solver", "greedy", "--grid-alt-km", "0"], r"alt_step_m must be > 0"),
+    ("solve-grid-without-greedy", ["solve", "{scenario}", *TINY, "--grid-az-deg", "5"], r"unknown option\(s\) az_step_deg"),
     ("solve-generations-0", ["solve", "{scenario}", *TINY, "--generations", "0"], r"generations must be >= 1"),
     ("solve-generations-text", ["solve", "{scenario}", "--generations", "abc"], r"not a valid integer"),
     ("solve-odd-population", ["solve", "{scenario}", *TINY, "--pop-size", "7"], r"pop_size must be an even"),

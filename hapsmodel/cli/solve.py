@@ -56,6 +56,10 @@ def _plan_new(
 ) -> _Plan:
     names = list(given["solvers"]) or list(DEFAULT_SOLVERS)
     common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
+    grid = {"az_step_deg": given["grid_az_deg"], "el_step_deg": given["grid_el_deg"]}
+    if given["grid_alt_km"] is not None:
+        grid["alt_step_m"] = 1000.0 * given["grid_alt_km"]
+    common.update({k: v for k, v in grid.items() if v is not None})
     options = solver_options(names, common)
     every = given["checkpoint_every"]
     every = _DEFAULT_CHECKPOINT_EVERY if every is None else every
@@ -87,6 +91,11 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
     for key, flag in (("pop_size", "--pop-size"), ("seed", "--seed")):
         if given[key] is not None and given[key] != first.get(key):
             raise _conflict(flag, given[key], first.get(key))
+    grid_flags = (("grid_az_deg", "az_step_deg", 1.0), ("grid_el_deg", "el_step_deg", 1.0))
+    for key, option, scale in (*grid_flags, ("grid_alt_km", "alt_step_m", 1000.0)):
+        values = {r.options.get(option) for r in recorded.results.values()} - {None}
+        if given[key] is not None and {scale * given[key]} != values:
+            raise _conflict(f"--{key.replace('_', '-')}", given[key], sorted(values) or "unset")
     settings = recorded.problem
     for key, flag in (("n_min", "--n-min"), ("n_max", "--n-max"), ("threshold_m", "--threshold-m")):
         if given[key] is not None and given[key] != settings[key]:
@@ -245,6 +254,9 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
 @click.option("--generations", type=int, help="Generations of every solver that has them (200).")
 @click.option("--pop-size", type=int, help="Population size, even and >= 4 (default 100).")
 @click.option("--seed", type=int, help="Seed of the run, shared by every solver (default 0).")
+@click.option("--grid-az-deg", type=float, help="Greedy's grid azimuth step (default 0.1 deg).")
+@click.option("--grid-el-deg", type=float, help="Greedy's grid elevation step (default 0.1 deg).")
+@click.option("--grid-alt-km", type=float, help="Greedy's grid altitude step (default 1 km).")
 @click.option(
     "--threshold-m",
     type=float,

@@ -1,0 +1,132 @@
+"""Greedy-Add: candidate values against brute-force evaluation, argmin choices, nesting.
+
+Every candidate's value is checked against ``PlacementProblem.avg_peb`` of the configuration
+it completes (the population kernel: FIM rebuilt from all sources, closed-form PEB); the
+singular path against the population kernel on a problem without satellites.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import hapsmodel as hm
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.grid import CandidateGrid
+from hapsmodel.objective import population_objective
+from hapsmodel.peb import SatelliteFim
+from hapsmodel.rank_one import CurrentFim, candidate_means
+from hapsmodel.solvers import ContinuousProblem, greedy
+from hapsmodel.solvers.registry import make_options
+
+COARSE = {"az_step_deg": 30.0, "el_step_deg": 10.0, "alt_step_m": 2000.0}
+
+
+def _weights(prob: hm.PlacementProblem) -> tuple[float, float, float]:
+    psi = prob.errors.information_weights()
+    return psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg
+
+
+def _grid(prob: hm.PlacementProblem) -> tuple[CandidateGrid, np.ndarray]:
+    grid = CandidateGrid.for_region(prob.region, **COARSE)
+    return grid, grid.position(np.arange(len(grid)))
+
+
+def test_candidate_values_equal_brute_force_evaluation(demo) -> None:
+    prob = hm.PlacementProblem(demo)
+    _, positions = _grid(prob)
+    chosen = np.empty((0, 3))
+    for _ in range(3):
+        current = CurrentFim.with_haps(prob._sat.terms, prob.receivers, chosen, *_weights(prob))
+        values = candidate_means(current, prob.receivers, positions, *_weights(prob))
+        brute = prob.avg_peb([np.vstack([chosen, p[None]]) for p in positions])
+        assert np.isfinite(brute).all()
+        np.testing.assert_allclose(values, brute, rtol=1e-9)
+        chosen = np.vstack([chosen, positions[np.argmin(values)][None]])
+
+
+def test_singular_receiver_snapshots_use_the_closed_form(demo) -> None:
+    prob = hm.PlacementProblem(demo)
+    _, positions = _grid(prob)
+    no_satellites = np.zeros_like(prob._sat.terms)
+    rng = np.random.default_rng(1)
+    for n_chosen in (2, 3, 5):  # fewer than 4 sources: singular; 5: regular where all visible
+        chosen = positions[rng.choice(len(positions), n_chosen, replace=False)]
+        current = CurrentFim.with_haps(no_satellites, prob.receivers, chosen, *_weights(prob))
+        assert current.regular.any() == (n_chosen > 3)
+        values = candidate_means(current, prob.receivers, positions, *_weights(prob))
+        configurations = np.stack([np.vstack([chosen, p[None]]) for p in positions])
+        los, nlos, mask = _weights(prob)
+        counts = np.full(len(positions), n_chosen + 1)
+        brute = population_objective(
+            SatelliteFim(no_satellites), prob.receivers, configurations, counts, los, nlos, mask
+        )
+        np.testing.assert_array_equal(np.isinf(values), np.isinf(brute))
+        finite = np.isfinite(brute)
+        np.testing.assert_allclose(values[finite], brute[finite], rtol=1e-9)
+    assert finite.any()
+
+
+def test_greedy_picks_the_argmin_and_returns_nested_configurations(demo) -> None:
+    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    grid, positions = _grid(prob)
+    result = hm.solve(prob, "greedy", **COARSE)
+    configurations = [c.ecef_m for c in sorted(result.pareto, key=lambda c: len(c.ecef_m))]
+    assert [len(c) for c in configurations] == [1, 2, 3, 4]
+    chosen = np.empty((0, 3))
+    for configuration in configurations:
+        np.testing.assert_allclose(configuration[:-1], chosen, atol=1e-6)  # nested
+        brute = prob.avg_peb([np.vstack([chosen, p[None]]) for p in positions])
+        best = int(np.argmin(brute))
+        np.testing.assert_allclose(configuration[-1], positions[best], atol=1e-6)
+        chosen = configuration
+    pebs = prob.avg_peb(configurations)
+    assert np.all(np.diff(pebs) <= 0.0)
+    np.testing.assert_allclose(np.sort(result.F[:, 0])[::-1], pebs, rtol=1e-12)
+    assert result.history[-1]["n_evals"] >= 4 * len(grid)
+
+
+def test_ties_go_to_the_lowest_grid_index_across_chunks(demo, monkeypatch) -> None:
+    prob = hm.PlacementProblem(demo, n_haps=(1, 1))
+    grid, _ = _grid(prob)
+    tie = len(grid) - 7  # two equal minima: the lower index wins, in whichever chunk
+
+    def values(current, receivers, ecef, *weights):
+        start = int(np.flatnonzero(np.all(grid.position(np.arange(len(grid)))[:, None] ==
+                                          ecef[0], axis=-1))[0])  # fmt: skip
+        index = start + np.arange(len(ecef))
+        return np.where((index == tie) | (index == tie + 3), 1.0, 2.0)
+
+    monkeypatch.setattr(greedy, "candidate_means", values)
+    for chunk_size in (5, 1000):
+        result = hm.solve(prob, "greedy", chunk_size=chunk_size, **COARSE)
+        np.testing.assert_allclose(result.pareto[0].ecef_m[0], grid.position(tie), atol=1e-6)
+
+
+def test_user_constraints_restrict_every_choice(demo) -> None:
+    prob = hm.PlacementProblem(demo, n_haps=(1, 3))
+    prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 40e3, name="sep")
+    _, positions = _grid(prob)
+    result = hm.solve(prob, "greedy", **COARSE)
+    chosen = np.empty((0, 3))
+    for configuration in sorted((c.ecef_m for c in result.pareto), key=len):
+        assert prob.is_feasible(configuration)
+        candidates = [np.vstack([chosen, p[None]]) for p in positions]
+        allowed = np.array([prob.is_feasible(c) for c in candidates])
+        brute = np.where(allowed, prob.avg_peb(candidates), np.inf)
+        np.testing.assert_allclose(configuration[-1], positions[np.argmin(brute)], atol=1e-6)
+        chosen = configuration
+
+
+def test_bad_grid_options_and_problems_are_refused(demo) -> None:
+    for bad in ({"az_step_deg": 0.0}, {"el_step_deg": -1.0}, {"chunk_size": 0}):
+        with pytest.raises(InvalidInputError):
+            make_options("greedy", **bad)
+    zdt = ContinuousProblem(lambda x: np.column_stack([x[:, 0], 1 - x[:, 0]]), [0.0], [1.0])
+    with pytest.raises(InvalidInputError, match="PlacementProblem"):
+        hm.solve(zdt, "greedy")
+    prob = hm.PlacementProblem(demo, n_haps=(1, 2))
+    prob.subject_to(lambda p: ca.norm_2(p) <= 1.0, name="impossible")
+    with pytest.raises(InvalidInputError, match="no candidate"):
+        hm.solve(prob, "greedy", **COARSE)
