@@ -39,31 +39,39 @@ class CurrentFim:
 
     Attributes
     ----------
-    terms : ndarray (T, R, 10)
+    terms : ndarray (10, T, R)
         FIM terms per snapshot and receiver.
-    inverse : ndarray (T, R, 10)
+    inverse : ndarray (10, T, R)
         Entries of ``J^-1`` (upper triangle row by row: 00 01 02 03 11 12 13 22 23 33); 0
         where ``J`` is singular.
     peb_sq : ndarray (T, R)
-        Current PEB^2 (trace of the position block of ``J^-1``); inf where singular.
-    regular : ndarray (T, R) bool
+        Current PEB^2 (trace of the position block of ``J^-1``); 0 where singular.
+    singular : ndarray (S, 2) int
+        ``(t, r)`` of the singular receiver-snapshots.
     """
 
     terms: NDArray[np.float64]
     inverse: NDArray[np.float64]
     peb_sq: NDArray[np.float64]
-    regular: NDArray[np.bool_]
+    singular: NDArray[np.int64]
+
+    @property
+    def regular(self) -> NDArray[np.bool_]:
+        """(T, R): whether each receiver-snapshot's FIM is regular."""
+        out = np.ones(self.peb_sq.shape, bool)
+        out[self.singular[:, 0], self.singular[:, 1]] = False
+        return out
 
     @classmethod
     def from_terms(cls, terms: NDArray[np.float64]) -> CurrentFim:
         """From FIM terms (10, T, R), e.g. :attr:`hapsmodel.peb.SatelliteFim.terms` plus the
         terms of HAPS already placed."""
-        by_cell = np.ascontiguousarray(np.moveaxis(np.asarray(terms, float), 0, -1))
-        inverse = np.empty(by_cell.shape)
-        peb_sq = np.empty(by_cell.shape[:2])
-        regular = np.empty(by_cell.shape[:2], np.bool_)
-        _inverses(by_cell, inverse, peb_sq, regular)
-        return cls(by_cell, inverse, peb_sq, regular)
+        terms = np.ascontiguousarray(terms, float)
+        inverse = np.empty(terms.shape)
+        peb_sq = np.empty(terms.shape[1:])
+        regular = np.empty(terms.shape[1:], np.bool_)
+        _inverses(terms, inverse, peb_sq, regular)
+        return cls(terms, inverse, peb_sq, np.argwhere(~regular).astype(np.int64))
 
     @classmethod
     def with_haps(
@@ -92,55 +100,67 @@ def _terms(pos, rx, enu, sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore
 
 @numba.njit(fastmath=_FASTMATH, error_model="numpy", cache=True)
 def _inverses(terms, inverse, peb_sq, regular):  # type: ignore[no-untyped-def]
-    for t in range(terms.shape[0]):
-        for r in range(terms.shape[1]):
-            ok = fim_inverse_entries(terms[t, r], inverse[t, r])
-            regular[t, r] = ok
-            p = inverse[t, r]
-            peb_sq[t, r] = p[0] + p[4] + p[7] if ok else np.inf
+    cell, entries = np.empty(10), np.empty(10)
+    for t in range(terms.shape[1]):
+        for r in range(terms.shape[2]):
+            cell[:] = terms[:, t, r]
+            regular[t, r] = fim_inverse_entries(cell, entries)
+            inverse[:, t, r] = entries
+            peb_sq[t, r] = entries[0] + entries[4] + entries[7]
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
-def _added_peb(current, t, r, ux, uy, uz, w):  # type: ignore[no-untyped-def]
-    """PEB of receiver-snapshot (t, r) with a source of weight w in direction u added;
-    ``current`` is (terms, inverse, peb_sq, regular) of :class:`CurrentFim`."""
-    if current[3][t, r]:  # regular: Sherman-Morrison on the inverse
-        i = current[1][t, r]
-        g0 = i[0] * ux + i[1] * uy + i[2] * uz + i[3]
-        g1 = i[1] * ux + i[4] * uy + i[5] * uz + i[6]
-        g2 = i[2] * ux + i[5] * uy + i[7] * uz + i[8]
-        g3 = i[3] * ux + i[6] * uy + i[8] * uz + i[9]
-        s = ux * g0 + uy * g1 + uz * g2 + g3
-        drop = w * (g0 * g0 + g1 * g1 + g2 * g2) / (1.0 + w * s)
-        return np.sqrt(max(current[2][t, r] - drop, 0.0))
-    j = current[0][t, r]
-    wx, wy, wz = w * ux, w * uy, w * uz
-    return peb_from_terms(
-        j[0] + wx * ux,
-        j[1] + wx * uy,
-        j[2] + wx * uz,
-        j[3] + wy * uy,
-        j[4] + wy * uz,
-        j[5] + wz * uz,
-        j[6] + wx,
-        j[7] + wy,
-        j[8] + wz,
-        j[9] + w,
-    )
+def _regular_sum(inv, peb_sq, unit):  # type: ignore[no-untyped-def]
+    """Sum over receiver-snapshots of the PEB with the candidate (``unit`` (4, R): its unit
+    vectors and weights) added, by Sherman-Morrison; singular ones contribute 0 here (their
+    inverse and PEB^2 are stored as 0). One branch-free loop over receivers per snapshot."""
+    total = 0.0
+    for t in range(peb_sq.shape[0]):
+        for r in range(peb_sq.shape[1]):
+            ux, uy, uz, w = unit[0, r], unit[1, r], unit[2, r], unit[3, r]
+            g0 = inv[0, t, r] * ux + inv[1, t, r] * uy + inv[2, t, r] * uz + inv[3, t, r]
+            g1 = inv[1, t, r] * ux + inv[4, t, r] * uy + inv[5, t, r] * uz + inv[6, t, r]
+            g2 = inv[2, t, r] * ux + inv[5, t, r] * uy + inv[7, t, r] * uz + inv[8, t, r]
+            g3 = inv[3, t, r] * ux + inv[6, t, r] * uy + inv[8, t, r] * uz + inv[9, t, r]
+            s = ux * g0 + uy * g1 + uz * g2 + g3
+            drop = w * (g0 * g0 + g1 * g1 + g2 * g2) / (1.0 + w * s)
+            total += np.sqrt(max(peb_sq[t, r] - drop, 0.0))
+    return total
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
+def _singular_sum(terms, singular, unit):  # type: ignore[no-untyped-def]
+    """Sum of the closed-form PEB with the candidate added over the singular cells."""
+    total = 0.0
+    for k in range(singular.shape[0]):
+        t, r = singular[k, 0], singular[k, 1]
+        ux, uy, uz, w = unit[0, r], unit[1, r], unit[2, r], unit[3, r]
+        wx, wy, wz = w * ux, w * uy, w * uz
+        total += peb_from_terms(
+            terms[0, t, r] + wx * ux,
+            terms[1, t, r] + wx * uy,
+            terms[2, t, r] + wx * uz,
+            terms[3, t, r] + wy * uy,
+            terms[4, t, r] + wy * uz,
+            terms[5, t, r] + wz * uz,
+            terms[6, t, r] + wx,
+            terms[7, t, r] + wy,
+            terms[8, t, r] + wz,
+            terms[9, t, r] + w,
+        )
+    return total
 
 
 @numba.njit(parallel=True, fastmath=_FASTMATH, error_model="numpy", cache=True)
 def _means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    n_t, n_r = current[2].shape
+    terms, inv, peb_sq, singular = current
+    n_t, n_r = peb_sq.shape
     for k in numba.prange(cand.shape[0]):
         unit = np.empty((4, n_r))
         bins = np.empty(n_r, np.int64)
         haps_weights(cand[k, 0], cand[k, 1], cand[k, 2], rx, enu, sky_by_bin, sin_mask,
                      psi_los, psi_nlos, unit, bins)  # fmt: skip
-        total = 0.0
-        for t in range(n_t):
-            for r in range(n_r):
-                total += _added_peb(current, t, r, unit[0, r], unit[1, r], unit[2, r], unit[3, r])
+        total = _regular_sum(inv, peb_sq, unit) + _singular_sum(terms, singular, unit)
         out[k] = total / (n_t * n_r)
 
 
@@ -175,7 +195,7 @@ def candidate_means(
     cand = np.ascontiguousarray(candidates_ecef_m, float).reshape(-1, 3)
     out = np.empty(len(cand))
     sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
-    state = (current.terms, current.inverse, current.peb_sq, current.regular)
+    state = (current.terms, current.inverse, current.peb_sq, current.singular)
     rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
     _means(state, cand, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), out)
     return out

@@ -1,0 +1,87 @@
+"""Benchmark: Greedy-Add's candidate evaluation on Wall Street, and the projected full run.
+
+Builds the Wall Street scenario (``../shared/data``), places two HAPS (a step in the middle
+of a greedy run), and times, on slices of the method's full grid (0.1 deg x 0.1 deg x 1 km,
+14.4 M candidates), all measured in this run:
+
+* the rank-one kernel (:func:`hapsmodel.rank_one.candidate_means`): candidate x receiver x
+  snapshot updates per second;
+* the straightforward reference: every candidate's configuration through
+  ``PlacementProblem.avg_peb`` (the FIM rebuilt from every source, closed-form PEB), and the
+  ratio of the two rates;
+* the projected wall time of the exhaustive run, 14.4 M candidates x 8 steps, from the
+  kernel's measured rate (goal <= 20 minutes on 2 cores).
+
+Run from the repository root: ``python -m benchmarks.bench_greedy`` (``--slice`` and
+``--reference`` set the slice sizes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from benchmarks._shared_data import shared_data
+from hapsmodel import PlacementProblem
+from hapsmodel.build import build_scenario
+from hapsmodel.grid import CandidateGrid
+from hapsmodel.rank_one import CurrentFim, candidate_means
+from hapsmodel.spec import load_spec
+
+SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
+STEPS, GOAL_MIN = 8, 20.0
+
+
+def main() -> None:
+    """Run the benchmark and print its figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--slice", type=int, default=200_000, help="candidates for the kernel")
+    parser.add_argument("--reference", type=int, default=2_000, help="candidates, reference")
+    args = parser.parse_args()
+    shared_data()
+    prob = PlacementProblem(build_scenario(load_spec(SPEC)))
+    grid = CandidateGrid.for_region(prob.region)
+    psi = prob.errors.information_weights()
+    weights = (psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg)
+    chosen = prob.haps_at(np.array([0.0, 180.0]), np.array([60.0, 45.0]), np.array([20e3, 20e3]))
+    current = CurrentFim.with_haps(prob._sat.terms, prob.receivers, chosen, *weights)
+    rng = np.random.default_rng(0)
+    picks = np.sort(rng.choice(len(grid), args.slice, replace=False))
+    candidates = grid.position(picks)
+    candidate_means(current, prob.receivers, candidates[:10], *weights)  # compile
+    t0 = time.perf_counter()
+    values = candidate_means(current, prob.receivers, candidates, *weights)
+    kernel_s = time.perf_counter() - t0
+    cells = prob.receivers.n * prob.snapshot_indices.size
+    kernel_rate = args.slice * cells / kernel_s
+
+    subset = candidates[: args.reference]
+    configurations = [np.vstack([chosen, p[None]]) for p in subset]
+    prob.avg_peb(configurations[:2])
+    t0 = time.perf_counter()
+    reference = prob.avg_peb(configurations)
+    reference_s = time.perf_counter() - t0
+    reference_rate = args.reference * cells / reference_s
+    agree = np.max(np.abs(values[: args.reference] / reference - 1.0))
+
+    projected_min = len(grid) * STEPS * cells / kernel_rate / 60.0
+    print(
+        f"Wall Street: {prob.receivers.n} ROI receivers x {prob.snapshot_indices.size} "
+        f"snapshots; grid {len(grid):,} candidates; numba threads {numba.get_num_threads()}"
+    )
+    print(f"rank-one kernel : {kernel_rate:.3g} updates/s ({args.slice:,} candidates)")
+    print(f"reference       : {reference_rate:.3g} updates/s ({args.reference:,} candidates)")
+    print(f"ratio           : {kernel_rate / reference_rate:.1f}x (largest relative difference "
+          f"{agree:.1e})")  # fmt: skip
+    print(
+        f"projected exhaustive run ({len(grid):,} x {STEPS} steps): {projected_min:.1f} min "
+        f"(goal <= {GOAL_MIN:.0f} min)"
+    )
+
+
+if __name__ == "__main__":
+    main()
