@@ -214,6 +214,21 @@ class ConstraintSet:
             out[constraint.name] = np.where(amount <= FEASIBILITY_TOL, 0.0, amount)
         return out
 
+    def amounts(
+        self, constraint: Constraint, args: Sequence[NDArray[np.float64]], n: int | None = None
+    ) -> NDArray[np.float64]:
+        """Violation amounts (K,) of one constraint of the set at column-stacked arguments:
+        ``[p]`` (3, K) for a per-HAPS constraint, ``[p, q]`` for a pair, ``[P]`` (3, K n) for
+        configurations of n HAPS; replayed in numba when it can be, as in
+        :meth:`violations` (amounts not clipped at the tolerance)."""
+        replay = self._replays.get(constraint.name)
+        if replay is None or constraint.kind == "configuration":
+            return _evaluate(constraint, args, n)
+        g = replay(np.ascontiguousarray(np.vstack(args)))
+        out = np.zeros(g.shape[1])
+        _max_amounts(g, constraint.is_equality, np.arange(g.shape[1]), out)
+        return out
+
     def total_violation(
         self, positions_ecef_m: ArrayLike, counts: ArrayLike | None = None
     ) -> NDArray[np.float64]:

@@ -283,9 +283,10 @@ class CandidateGrid:
     # --------------------------------------------------------------------------- chunks
 
     def chunks(
-        self, chunk_size: int = DEFAULT_CHUNK_SIZE, *, workers: int | None = None
+        self, chunk_size: int = DEFAULT_CHUNK_SIZE, *, workers: int | None = None, start: int = 0
     ) -> Iterator[GridChunk]:
-        """Yield the whole grid as consecutive :class:`GridChunk` runs, in flat index order.
+        """Yield the grid from flat index ``start`` on as consecutive :class:`GridChunk` runs,
+        in flat index order.
 
         Only the chunks being computed (at most ``workers + 1``) are held in memory; the grid
         is never materialized.
@@ -297,15 +298,19 @@ class CandidateGrid:
         workers : int, optional
             Threads computing chunks ahead of the consumer; default: the CPUs available to
             the process. ``1`` computes each chunk in the calling thread when it is requested.
+        start : int
+            First flat index (0: the whole grid; a resumed search passes a chunk boundary).
 
         Yields
         ------
         GridChunk
-            Chunks whose ``start`` and lengths tile ``0 .. len(grid)`` exactly.
+            Chunks whose ``start`` and lengths tile ``start .. len(grid)`` exactly.
         """
         chunk_size = _positive_int("chunk_size", chunk_size)
         workers = _default_workers() if workers is None else _positive_int("workers", workers)
-        starts = range(0, len(self), chunk_size)
+        if not 0 <= start <= len(self):
+            raise InvalidInputError(f"start = {start} is outside 0 .. {len(self)} (len(grid))")
+        starts = range(start, len(self), chunk_size)
         if workers == 1:
             for start in starts:
                 yield self._chunk(start, min(start + chunk_size, len(self)))

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
@@ -33,7 +34,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.search import SearchProblem
 
-__all__ = ["Solver", "SolverOptions", "check_seed", "real_number", "whole_number"]
+__all__ = ["RunHooks", "Solver", "SolverOptions", "check_seed", "real_number", "whole_number"]
 
 _SEED_MAX = 2**63 - 1
 
@@ -90,6 +91,28 @@ class SolverOptions:
         return asdict(self)
 
 
+def _never() -> bool:
+    return False
+
+
+def _nothing(*_: Any) -> None:
+    return None
+
+
+@dataclass
+class RunHooks:
+    """What the run loop offers a solver whose steps are long (e.g. one greedy step over
+    14.4 M candidates): ``should_stop()`` (the run was asked to stop: end the step early and
+    keep its partial state in ``STATE``), ``save()`` (a point within the step where a
+    checkpoint may be written; the run loop writes one when its time interval has passed)
+    and ``progress(steps)`` (steps done so far, fractional within a step). The defaults do
+    nothing; the run loop sets them."""
+
+    should_stop: Callable[[], bool] = _never
+    save: Callable[[], None] = _nothing
+    progress: Callable[[float], None] = _nothing
+
+
 class Solver:
     """Base class of every solver (see the module notes for the contract).
 
@@ -128,6 +151,7 @@ class Solver:
         self.generation = 0
         self.n_evaluations = 0
         self.timings: dict[str, float] = {"evaluation_s": 0.0}
+        self.hooks = RunHooks()
 
     # ------------------------------------------------------------------ the contract
 

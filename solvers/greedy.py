@@ -23,6 +23,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from hapsmodel.compiled_constraint import FEASIBILITY_TOL
+from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid, GridChunk
 from hapsmodel.problem import PlacementProblem
@@ -31,7 +33,7 @@ from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_num
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import HapsSearchProblem
 
-__all__ = ["Greedy", "GreedyOptions"]
+__all__ = ["Greedy", "GreedyOptions", "allowed"]
 
 
 @dataclass(frozen=True)
@@ -73,7 +75,7 @@ class Greedy(Solver):
     population_based = False
     accepts_warm_start = False
     handles_user_constraints = True
-    STATE = ("chosen", "best_peb_m", "X", "counts", "F", "CV")
+    STATE = ("chosen", "best_peb_m", "X", "counts", "F", "CV", "partial")
     INT_STATE = ("chosen", "counts")
 
     @property
@@ -110,63 +112,53 @@ class Greedy(Solver):
         self.X = np.zeros((0, self.problem.n_max, self.problem.block_dim))
         self.counts = np.zeros(0, np.int64)
         self.F, self.CV = np.zeros((0, self.problem.n_obj)), np.zeros(0)
+        self.partial = _fresh_step()
         self.timings.setdefault("candidates_s", 0.0)
         _ = self.grid  # options checked against the region before the first step
 
     def step(self) -> None:
-        """Add the best candidate to the HAPS chosen so far."""
+        """Add the best candidate to the HAPS chosen so far; a step asked to stop between
+        chunks returns early with its progress in ``partial`` (next flat index, best value,
+        best index) and continues from there."""
         t0 = time.perf_counter()
-        chosen_m = self.grid.position(self.chosen).reshape(-1, 3)
-        value, index = self._best_candidate(chosen_m)
+        finished = self._scan()
         self.timings["candidates_s"] += time.perf_counter() - t0
+        if not finished:
+            return
+        _, value, index = self.partial
         if index < 0:
             raise InvalidInputError(
                 f"no candidate of the grid can be added to the {len(self.chosen)} HAPS chosen "
                 "so far without violating a constraint; relax the constraints or refine the "
                 "grid (--grid-az-deg, --grid-el-deg, --grid-alt-km)"
             )
-        self.chosen = np.append(self.chosen, index)
+        self.chosen = np.append(self.chosen, int(index))
         self.best_peb_m = np.append(self.best_peb_m, value)
+        self.partial = _fresh_step()
         self._set_front()
         self.generation += 1
+
+    def _scan(self) -> bool:
+        """Evaluate the grid from ``partial``'s next index on, chunk by chunk, keeping the
+        best; False when stopped before the end."""
+        opts = self.options
+        assert isinstance(opts, GreedyOptions)
+        chosen_m = self.grid.position(self.chosen).reshape(-1, 3)
+        evaluate = _CandidateValues(self.placement, chosen_m)
+        for chunk in self.grid.chunks(opts.chunk_size, start=int(self.partial[0])):
+            values = evaluate(chunk)
+            self.n_evaluations += len(values)
+            self.partial = _better(self.partial, values, chunk.start)
+            self.hooks.progress(self.generation + self.partial[0] / len(self.grid))
+            if self.partial[0] < len(self.grid):
+                if self.hooks.should_stop():
+                    return False
+                self.hooks.save()
+        return True
 
     def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """The nested configurations chosen so far (counts n_min .. k)."""
         return self.X.copy(), self.counts.copy(), self.F.copy(), self.CV.copy()
-
-    def _best_candidate(self, chosen_m: NDArray[np.float64]) -> tuple[float, int]:
-        """The lowest average PEB over the grid and its flat index (-1 when none is
-        allowed); ties go to the lowest index."""
-        prob = self.placement
-        psi = prob.errors.information_weights()
-        weights = (psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg)
-        current = CurrentFim.with_haps(prob._sat.terms, prob.receivers, chosen_m, *weights)
-        best_value, best_index = np.inf, -1
-        opts = self.options
-        assert isinstance(opts, GreedyOptions)
-        for chunk in self.grid.chunks(opts.chunk_size):
-            values = candidate_means(current, prob.receivers, chunk.ecef_m, *weights)
-            values[~self._allowed(chunk, chosen_m)] = np.nan
-            self.n_evaluations += len(values)
-            if np.isnan(values).all():
-                continue
-            i = int(np.nanargmin(values))
-            if values[i] < best_value:
-                best_value, best_index = float(values[i]), chunk.start + i
-        return best_value, best_index
-
-    def _allowed(self, chunk: GridChunk, chosen_m: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Candidates whose configuration (chosen HAPS plus the candidate) satisfies every
-        constraint; all of them when the problem has no user constraints (grid candidates
-        lie in the built-in region by construction)."""
-        constraints = self.placement.constraints
-        if not constraints.user_constraints:
-            return np.ones(len(chunk.az_deg), bool)
-        k = len(chosen_m)
-        configurations = np.empty((len(chunk.az_deg), k + 1, 3))
-        configurations[:, :k] = chosen_m
-        configurations[:, k] = chunk.ecef_m
-        return constraints.is_feasible(configurations, np.full(len(configurations), k + 1))
 
     def _set_front(self) -> None:
         """Encode and evaluate the nested configurations of counts n_min .. k."""
@@ -178,3 +170,66 @@ class Greedy(Solver):
         X, counts = p.encode([positions[:n] for n in sizes])
         self.X, self.counts = X, counts
         self.F, self.CV = self.evaluate(X, counts)
+
+
+def _fresh_step() -> NDArray[np.float64]:
+    """``partial`` at the start of a step: next flat index 0, no best yet."""
+    return np.array([0.0, np.inf, -1.0])
+
+
+def _better(partial: NDArray, values: NDArray, start: int) -> NDArray[np.float64]:
+    """``partial`` after the chunk of ``values`` starting at flat index ``start``: the lower
+    value wins, the earlier index among equal ones (NaN: not allowed)."""
+    out = partial.copy()
+    out[0] = start + len(values)
+    if len(values) and not np.isnan(values).all():
+        i = int(np.nanargmin(values))
+        if values[i] < partial[1]:
+            out[1], out[2] = values[i], start + i
+    return out
+
+
+class _CandidateValues:
+    """Average PEB after adding each candidate of a chunk to the chosen HAPS; NaN for the
+    candidates a user constraint forbids."""
+
+    def __init__(self, problem: PlacementProblem, chosen_m: NDArray[np.float64]) -> None:
+        psi = problem.errors.information_weights()
+        self.problem, self.chosen_m = problem, chosen_m
+        self.weights = (psi.haps_los, psi.haps_nlos, problem.elevation_mask_deg)
+        self.current = CurrentFim.with_haps(
+            problem._sat.terms, problem.receivers, chosen_m, *self.weights
+        )
+
+    def __call__(self, chunk: GridChunk) -> NDArray[np.float64]:
+        values = candidate_means(self.current, self.problem.receivers, chunk.ecef_m, *self.weights)
+        values[~allowed(self.problem.constraints, chunk.ecef_m, self.chosen_m)] = np.nan
+        return values
+
+
+def allowed(
+    constraints: ConstraintSet, candidates_m: NDArray[np.float64], chosen_m: NDArray[np.float64]
+) -> NDArray[np.bool_]:
+    """Which candidates (K, 3) complete the chosen HAPS (k, 3) into a configuration that
+    satisfies every user constraint: per-HAPS ones on the candidate, pair ones between each
+    chosen HAPS and the candidate (in configuration order: chosen first), configuration ones
+    on the whole configuration. Grid candidates satisfy the built-ins by construction."""
+    ok = np.ones(len(candidates_m), bool)
+    p = np.ascontiguousarray(candidates_m.T)
+    for constraint in constraints.user_constraints:
+        if constraint.kind == "haps":
+            amount = constraints.amounts(constraint, [p])
+        elif constraint.kind == "pair":
+            amount = np.zeros(len(candidates_m))
+            for q in chosen_m:
+                first = np.repeat(q[:, None], len(candidates_m), axis=1)
+                amount = np.maximum(amount, constraints.amounts(constraint, [first, p]))
+        else:
+            n = len(chosen_m) + 1
+            configurations = np.concatenate(
+                [np.repeat(chosen_m[None], len(candidates_m), axis=0), candidates_m[:, None]], 1
+            )
+            stacked = np.ascontiguousarray(configurations.reshape(-1, 3).T)
+            amount = constraints.amounts(constraint, [stacked], n)
+        ok &= amount <= FEASIBILITY_TOL
+    return ok

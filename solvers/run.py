@@ -39,6 +39,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,7 @@ import numpy as np
 from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.result import Checkpoint, FinalPopulation, Result
-from hapsmodel.solvers.base import Solver, SolverOptions, whole_number
+from hapsmodel.solvers.base import RunHooks, Solver, SolverOptions, real_number, whole_number
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
 from hapsmodel.solvers.search import SearchProblem, as_search_problem
@@ -274,18 +275,23 @@ class _Run:
         """Whether every solver has finished."""
         return all(solver.finished for solver in self.solvers.values())
 
-    def round(self, on_step: StepCallback | None) -> None:
-        """One step of every solver that has not finished."""
+    def round(self, on_step: StepCallback | None) -> bool:
+        """One step of every solver that has not finished; False when a solver stopped
+        within its step (asked to by ``should_stop``; its state is partial)."""
         for name, solver in self.solvers.items():
             if solver.finished:
                 continue
-            t0 = time.perf_counter()
+            t0, before = time.perf_counter(), solver.generation
             solver.step()
+            if solver.generation == before:
+                self.elapsed_s[name] += time.perf_counter() - t0
+                return False
             entry = history_entry(solver, self.elapsed_s[name] + time.perf_counter() - t0)
             self.history[name].append(entry)
             self.elapsed_s[name] += time.perf_counter() - t0
             if on_step is not None:
                 on_step(solver, entry)
+        return True
 
     def results(self) -> dict[str, Result]:
         """The Result of every solver now."""
@@ -364,6 +370,19 @@ def _check_same_options(name: str, result: Result, options: SolverOptions) -> No
         )
 
 
+class _WithinStep:
+    """The ``save`` hook of long steps: a running checkpoint once ``every_s`` seconds have
+    passed since the last one written within a step."""
+
+    def __init__(self, save: Callable[[str], Any], every_s: float) -> None:
+        self.save, self.every_s, self.last = save, every_s, time.monotonic()
+
+    def __call__(self) -> None:
+        if time.monotonic() - self.last >= self.every_s:
+            self.save("running")
+            self.last = time.monotonic()
+
+
 def run(
     problem: Any,
     names: Sequence[str],
@@ -375,6 +394,8 @@ def run(
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     checkpoint_every: int = 0,
     resume: Checkpoint | None = None,
+    on_progress: Callable[[Solver, float], None] | None = None,
+    checkpoint_every_s: float = 60.0,
 ) -> dict[str, Result]:
     """Run several solvers side by side in fair-comparison mode (see the module notes).
 
@@ -394,6 +415,13 @@ def run(
         when stopped and at the end).
     resume : Checkpoint, optional
         Continue that run; the options must be the recorded ones except ``generations``.
+    on_progress : callable, optional
+        ``on_progress(solver, steps)`` with fractional steps, from solvers whose steps are
+        long (see :class:`~hapsmodel.solvers.base.RunHooks`, which also hands them
+        ``should_stop`` and a checkpoint save within a step).
+    checkpoint_every_s : float
+        Within a long step, call ``on_checkpoint`` at most this often (seconds), so a killed
+        run resumes inside the step.
 
     Returns
     -------
@@ -409,6 +437,9 @@ def run(
     opts = solver_options(names, options)
     check_memory(opts, search)
     every = whole_number("checkpoint_every", checkpoint_every, 0)
+    every_s = real_number("checkpoint_every_s", checkpoint_every_s)
+    if not every_s >= 0.0:
+        raise InvalidInputError(f"checkpoint_every_s must be >= 0 seconds, got {every_s}")
     periodic = every if on_checkpoint is not None else 0  # no periodic work without a receiver
     if warm_start is not None:
         refusing = [n for n in opts if not solver_info(n).accepts_warm_start]
@@ -432,9 +463,16 @@ def run(
             save("running")
     else:
         loop.restore(resume)
+    within = _WithinStep(save, every_s) if on_checkpoint is not None else None
+    for solver in loop.solvers.values():
+        solver.hooks = RunHooks(
+            should_stop or solver.hooks.should_stop,
+            within or solver.hooks.save,
+            partial(on_progress, solver) if on_progress is not None else solver.hooks.progress,
+        )
     while not loop.done:
-        loop.round(on_step)
-        if should_stop is not None and should_stop() and not loop.done:
+        whole = loop.round(on_step)
+        if not whole or (should_stop is not None and should_stop() and not loop.done):
             return save("interrupted")
         if periodic and loop.generation % periodic == 0 and not loop.done:
             save("running")

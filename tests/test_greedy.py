@@ -7,6 +7,8 @@ singular path against the population kernel on a problem without satellites.
 
 from __future__ import annotations
 
+import json
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -19,6 +21,7 @@ from hapsmodel.peb import SatelliteFim
 from hapsmodel.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers import ContinuousProblem, greedy
 from hapsmodel.solvers.registry import make_options
+from hapsmodel.solvers.run import run
 
 COARSE = {"az_step_deg": 30.0, "el_step_deg": 10.0, "alt_step_m": 2000.0}
 
@@ -130,3 +133,39 @@ def test_bad_grid_options_and_problems_are_refused(demo) -> None:
     prob.subject_to(lambda p: ca.norm_2(p) <= 1.0, name="impossible")
     with pytest.raises(InvalidInputError, match="no candidate"):
         hm.solve(prob, "greedy", **COARSE)
+
+
+def _same(a: hm.Result, b: hm.Result) -> None:
+    for key in ("X", "counts", "F", "CV"):
+        assert np.array_equal(getattr(a, key), getattr(b, key), equal_nan=True), key
+    def text(history: list) -> str:  # NaN compares equal as text
+        return json.dumps([{k: v for k, v in e.items() if k != "runtime_s"} for e in history])
+
+    assert text(a.history) == text(b.history)
+    assert a.n_evaluations == b.n_evaluations
+
+
+def test_a_step_stopped_between_chunks_resumes_identically(demo) -> None:
+    prob = hm.PlacementProblem(demo, n_haps=(1, 3))
+    options = {"chunk_size": 40, **COARSE}
+    whole = hm.solve(prob, "greedy", **options)
+    checkpoints: list = []
+    asked = iter(range(1000))
+    stop_at = 9  # the 9th time it is asked: inside step 2 (288 candidates = 8 chunks a step)
+    results = run(
+        prob,
+        ["greedy"],
+        options,
+        should_stop=lambda: next(asked) == stop_at,
+        on_checkpoint=checkpoints.append,
+        checkpoint_every_s=0.0,
+    )
+    assert results["greedy"].status == "interrupted" and results["greedy"].generation == 1
+    state = checkpoints[-1].states["greedy"]
+    assert 0 < state["partial"][0] < 288  # inside the step
+    resumed = run(prob, ["greedy"], options, resume=checkpoints[-1])["greedy"]
+    _same(resumed, whole)
+    # every checkpoint written within a step resumes to the same end
+    middle = [c for c in checkpoints if 0 < c.states["greedy"]["partial"][0] < 288]
+    assert len(middle) >= 5
+    _same(run(prob, ["greedy"], options, resume=middle[2])["greedy"], whole)

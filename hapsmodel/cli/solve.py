@@ -49,6 +49,7 @@ class _Plan:
     output: Path
     checkpoint_every: int
     resume: Checkpoint | None = None
+    checkpoint_every_s: float = 60.0
 
 
 def _plan_new(
@@ -57,6 +58,7 @@ def _plan_new(
     names = list(given["solvers"]) or list(DEFAULT_SOLVERS)
     common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
     grid = {"az_step_deg": given["grid_az_deg"], "el_step_deg": given["grid_el_deg"]}
+    grid["chunk_size"] = given["grid_chunk"]
     if given["grid_alt_km"] is not None:
         grid["alt_step_m"] = 1000.0 * given["grid_alt_km"]
     common.update({k: v for k, v in grid.items() if v is not None})
@@ -73,7 +75,9 @@ def _plan_new(
     output = output or Path.cwd() / f"{scenario_path.stem}_result.h5"
     hint = f", or --resume {output} to continue the run it holds"
     check_output(output, [scenario_path], overwrite, hint)
-    return _Plan(scenario_path, problem, names, options, output, every)
+    return _Plan(
+        scenario_path, problem, names, options, output, every, None, given["checkpoint_every_s"]
+    )
 
 
 def _conflict(flag: str, given: Any, recorded: Any) -> InvalidInputError:
@@ -92,7 +96,8 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
         if given[key] is not None and given[key] != first.get(key):
             raise _conflict(flag, given[key], first.get(key))
     grid_flags = (("grid_az_deg", "az_step_deg", 1.0), ("grid_el_deg", "el_step_deg", 1.0))
-    for key, option, scale in (*grid_flags, ("grid_alt_km", "alt_step_m", 1000.0)):
+    grid_flags += (("grid_alt_km", "alt_step_m", 1000.0), ("grid_chunk", "chunk_size", 1))
+    for key, option, scale in grid_flags:
         values = {r.options.get(option) for r in recorded.results.values()} - {None}
         if given[key] is not None and {scale * given[key]} != values:
             raise _conflict(f"--{key.replace('_', '-')}", given[key], sorted(values) or "unset")
@@ -134,7 +139,16 @@ def _plan_resume(
         check_output(output, [scenario_path, resume], overwrite)
     checkpoint = recorded.checkpoint()
     check_resumable(checkpoint, options)
-    return _Plan(scenario_path, problem, recorded.solvers, options, output, every, checkpoint)
+    return _Plan(
+        scenario_path,
+        problem,
+        recorded.solvers,
+        options,
+        output,
+        every,
+        checkpoint,
+        given["checkpoint_every_s"],
+    )
 
 
 @contextmanager
@@ -212,6 +226,10 @@ def _execute(plan: _Plan) -> dict[str, Any]:
             elite=_elite_text(entry, threshold_m),
         )
 
+    def on_progress(solver: Any, steps: float) -> None:
+        bar.start()
+        bar.update(tasks[solver.name], total=solver.total_steps, completed=steps)
+
     try:
         with _deferred_interrupt() as stop:
             return run(
@@ -219,9 +237,11 @@ def _execute(plan: _Plan) -> dict[str, Any]:
                 plan.names,
                 plan.options,
                 on_step=on_step,
+                on_progress=on_progress,
                 should_stop=lambda: stop["set"],
                 on_checkpoint=save,
                 checkpoint_every=plan.checkpoint_every,
+                checkpoint_every_s=plan.checkpoint_every_s,
                 resume=plan.resume,
             )
     finally:
@@ -257,6 +277,7 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
 @click.option("--grid-az-deg", type=float, help="Greedy's grid azimuth step (default 0.1 deg).")
 @click.option("--grid-el-deg", type=float, help="Greedy's grid elevation step (default 0.1 deg).")
 @click.option("--grid-alt-km", type=float, help="Greedy's grid altitude step (default 1 km).")
+@click.option("--grid-chunk", type=int, help="Greedy's candidates per chunk (default 250000).")
 @click.option(
     "--threshold-m",
     type=float,
@@ -276,6 +297,14 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     type=int,
     metavar="N",
     help="Save the run every N steps (default 10; 0: only at the end and on Ctrl-C).",
+)
+@click.option(
+    "--checkpoint-every-s",
+    type=float,
+    metavar="S",
+    default=60.0,
+    show_default=True,
+    help="Within a long step (greedy), save the run at most every S seconds.",
 )
 @click.option(
     "--resume",
