@@ -10,7 +10,10 @@ of a greedy run), and times, on slices of the method's full grid (0.1 deg x 0.1 
   ``PlacementProblem.avg_peb`` (the FIM rebuilt from every source, closed-form PEB), and the
   ratio of the two rates;
 * the projected wall time of the exhaustive run, 14.4 M candidates x 8 steps, from the
-  kernel's measured rate (goal <= 20 minutes on 2 cores).
+  kernel's measured rate (goal <= 20 minutes on 2 cores);
+* with ``--agreement DEG``: exhaustive greedy on a DEG x DEG x 1 km grid against the
+  coarse-to-fine mode (``refine`` 3, 5 and 10): evaluations, wall time, the chosen average PEB
+  per count and how many steps chose the exhaustive candidate.
 
 Run from the repository root: ``python -m benchmarks.bench_greedy`` (``--slice`` and
 ``--reference`` set the slice sizes).
@@ -26,7 +29,7 @@ import numba
 import numpy as np
 
 from benchmarks._shared_data import shared_data
-from hapsmodel import PlacementProblem
+from hapsmodel import PlacementProblem, Result, solve
 from hapsmodel.build import build_scenario
 from hapsmodel.grid import CandidateGrid
 from hapsmodel.rank_one import CurrentFim, candidate_means
@@ -41,6 +44,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--slice", type=int, default=200_000, help="candidates for the kernel")
     parser.add_argument("--reference", type=int, default=2_000, help="candidates, reference")
+    parser.add_argument("--agreement", type=float, default=0.0, help="grid step (deg) to compare")
     args = parser.parse_args()
     shared_data()
     prob = PlacementProblem(build_scenario(load_spec(SPEC)))
@@ -81,6 +85,34 @@ def main() -> None:
         f"projected exhaustive run ({len(grid):,} x {STEPS} steps): {projected_min:.1f} min "
         f"(goal <= {GOAL_MIN:.0f} min)"
     )
+    if args.agreement > 0:
+        _agreement(prob, args.agreement)
+
+
+def _agreement(prob: PlacementProblem, step_deg: float) -> None:
+    """Exhaustive greedy vs coarse-to-fine on one grid: PEB per count and matching choices."""
+    grid = {"az_step_deg": step_deg, "el_step_deg": step_deg, "alt_step_m": 1000.0}
+    runs = {}
+    for refine in (1, 3, 5, 10):
+        t0 = time.perf_counter()
+        runs[refine] = (solve(prob, "greedy", refine=refine, **grid), time.perf_counter() - t0)
+    exhaustive = runs[1][0]
+    print(f"agreement on a {step_deg} x {step_deg} deg x 1 km grid (refine 1 = exhaustive):")
+    header = f"{'refine':>6} {'evaluations':>12} {'wall s':>8} {'same choices':>13}"
+    print(header + "  PEB per count (m)")
+    for refine, (result, wall_s) in runs.items():
+        same = _same_prefix(result, exhaustive)
+        pebs = " ".join(f"{v:.3f}" for v in result.F[:, 0])
+        counts = f"{refine:>6} {result.n_evaluations:>12,} {wall_s:>8.1f}"
+        print(f"{counts} {same:>9}/{len(result.F)}    {pebs}")
+
+
+def _same_prefix(result: Result, exhaustive: Result) -> int:
+    """Steps (from the first) whose chosen HAPS equal the exhaustive run's."""
+    a = max(result.pareto, key=lambda c: len(c.ecef_m)).ecef_m
+    b = max(exhaustive.pareto, key=lambda c: len(c.ecef_m)).ecef_m
+    same = np.all(np.isclose(a, b, rtol=0.0, atol=1e-3), axis=1)
+    return int(np.argmin(same)) if not same.all() else len(same)
 
 
 if __name__ == "__main__":

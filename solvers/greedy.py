@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from hapsmodel.compiled_constraint import FEASIBILITY_TOL
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid, GridChunk
+from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
@@ -49,12 +49,23 @@ class GreedyOptions(SolverOptions):
         Altitude step over the region's band.
     chunk_size : int
         Candidates evaluated together (memory: about 30 bytes per candidate).
+    refine : int
+        1 (the default, the method's): every step evaluates the whole grid. ``f > 1``:
+        coarse-to-fine - every step evaluates the grid points ``f`` times coarser in azimuth
+        and elevation (every altitude), then, at full resolution, the neighbourhoods (``f``
+        fine steps either way in azimuth and elevation) of the ``refine_top`` best of them,
+        and adds the best fine candidate found. About ``f^2`` times fewer evaluations; it
+        may miss the exhaustive choice (see docs/solvers.md for the measured agreement).
+    refine_top : int
+        Coarse candidates whose neighbourhoods are refined.
     """
 
     az_step_deg: float = 0.1
     el_step_deg: float = 0.1
     alt_step_m: float = 1000.0
     chunk_size: int = DEFAULT_CHUNK_SIZE
+    refine: int = 1
+    refine_top: int = 16
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -64,6 +75,8 @@ class GreedyOptions(SolverOptions):
                     f"{name} must be > 0 (a grid step), got {getattr(self, name)}"
                 )
         whole_number("chunk_size", self.chunk_size, 1)
+        whole_number("refine", self.refine, 1)
+        whole_number("refine_top", self.refine_top, 1)
 
 
 @register
@@ -145,8 +158,11 @@ class Greedy(Solver):
         assert isinstance(opts, GreedyOptions)
         chosen_m = self.grid.position(self.chosen).reshape(-1, 3)
         evaluate = _CandidateValues(self.placement, chosen_m)
+        if opts.refine > 1:
+            self._coarse_to_fine(evaluate, opts)
+            return True
         for chunk in self.grid.chunks(opts.chunk_size, start=int(self.partial[0])):
-            values = evaluate(chunk)
+            values = evaluate(chunk.ecef_m)
             self.n_evaluations += len(values)
             self.partial = _better(self.partial, values, chunk.start)
             self.hooks.progress(self.generation + self.partial[0] / len(self.grid))
@@ -159,6 +175,37 @@ class Greedy(Solver):
     def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """The nested configurations chosen so far (counts n_min .. k)."""
         return self.X.copy(), self.counts.copy(), self.F.copy(), self.CV.copy()
+
+    def _coarse_to_fine(self, evaluate: _CandidateValues, opts: GreedyOptions) -> None:
+        """One coarse-to-fine step (see ``GreedyOptions.refine``) into ``partial``."""
+        f, (n_az, n_el, _) = opts.refine, self.grid.shape
+        coarse = _flat(self.grid.shape, np.arange(0, n_az, f), np.arange(0, n_el, f))
+        values = self._values(evaluate, coarse, opts.chunk_size)
+        order = np.argsort(np.where(np.isnan(values), np.inf, values), kind="stable")
+        top = coarse[order[: opts.refine_top]][np.isfinite(values[order[: opts.refine_top]])]
+        i_az, i_el, _ = np.unravel_index(top, self.grid.shape)
+        offsets = np.arange(-f, f + 1)
+        fine = np.unique(
+            np.concatenate(
+                [
+                    _flat(self.grid.shape, (a + offsets) % n_az, np.clip(e + offsets, 0, n_el - 1))
+                    for a, e in zip(i_az, i_el, strict=True)
+                ]
+                or [coarse[:0]]
+            )
+        )
+        best = _better(_fresh_step(), self._values(evaluate, fine, opts.chunk_size), 0)
+        index = int(fine[int(best[2])]) if best[2] >= 0 else -1
+        self.partial = np.array([float(len(self.grid)), best[1], float(index)])
+
+    def _values(self, evaluate: _CandidateValues, indices: NDArray, chunk_size: int) -> NDArray:
+        """Values of the candidates at flat ``indices``, in chunks."""
+        out = np.empty(len(indices))
+        for start in range(0, len(indices), chunk_size):
+            part = indices[start : start + chunk_size]
+            out[start : start + len(part)] = evaluate(self.grid.position(part))
+        self.n_evaluations += len(indices)
+        return out
 
     def _set_front(self) -> None:
         """Encode and evaluate the nested configurations of counts n_min .. k."""
@@ -201,9 +248,9 @@ class _CandidateValues:
             problem._sat.terms, problem.receivers, chosen_m, *self.weights
         )
 
-    def __call__(self, chunk: GridChunk) -> NDArray[np.float64]:
-        values = candidate_means(self.current, self.problem.receivers, chunk.ecef_m, *self.weights)
-        values[~allowed(self.problem.constraints, chunk.ecef_m, self.chosen_m)] = np.nan
+    def __call__(self, candidates_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        values = candidate_means(self.current, self.problem.receivers, candidates_m, *self.weights)
+        values[~allowed(self.problem.constraints, candidates_m, self.chosen_m)] = np.nan
         return values
 
 
@@ -233,3 +280,12 @@ def allowed(
             amount = constraints.amounts(constraint, [stacked], n)
         ok &= amount <= FEASIBILITY_TOL
     return ok
+
+
+def _flat(shape: tuple[int, int, int], i_az: NDArray, i_el: NDArray) -> NDArray[np.int64]:
+    """Flat indices of every (azimuth, elevation) pair of the given axis indices and every
+    altitude, sorted."""
+    grid = np.ravel_multi_index(
+        np.meshgrid(np.unique(i_az), np.unique(i_el), np.arange(shape[2]), indexing="ij"), shape
+    )
+    return np.sort(grid.ravel()).astype(np.int64)

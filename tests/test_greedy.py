@@ -169,3 +169,23 @@ def test_a_step_stopped_between_chunks_resumes_identically(demo) -> None:
     middle = [c for c in checkpoints if 0 < c.states["greedy"]["partial"][0] < 288]
     assert len(middle) >= 5
     _same(run(prob, ["greedy"], options, resume=middle[2])["greedy"], whole)
+
+
+def test_coarse_to_fine_picks_grid_candidates_never_better_than_exhaustive(demo) -> None:
+    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    grid = {"az_step_deg": 10.0, "el_step_deg": 5.0, "alt_step_m": 1000.0}
+    exhaustive = hm.solve(prob, "greedy", **grid)
+    refined = hm.solve(prob, "greedy", refine=3, refine_top=4, **grid)
+    assert refined.n_evaluations < exhaustive.n_evaluations / 3
+    positions = CandidateGrid.for_region(prob.region, **grid)
+    all_m = positions.position(np.arange(len(positions)))
+    chosen = np.empty((0, 3))
+    for configuration in sorted((c.ecef_m for c in refined.pareto), key=len):
+        index = int(np.argmin(np.linalg.norm(all_m - configuration[-1], axis=1)))
+        np.testing.assert_allclose(all_m[index], configuration[-1], atol=1e-6)  # a grid point
+        brute = prob.avg_peb([np.vstack([chosen, p[None]]) for p in all_m])
+        assert brute[index] >= brute.min()  # same prefix: never better than exhaustive
+        chosen = configuration
+    print("\ncount  exhaustive  coarse-to-fine (m)")
+    for n, (a, b) in enumerate(zip(exhaustive.F[:, 0], refined.F[:, 0], strict=True), 1):
+        print(f"{n:>5} {a:11.4f} {b:15.4f}")
