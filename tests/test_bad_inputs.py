@@ -123,6 +123,7 @@ CASES: list[tuple[str, list[str], str]] = [
     ("solve-greedy-az-0", ["solve", "{scenario}", "--solver", "greedy", "--grid-az-deg", "0"], r"az_step_deg must be > 0"),
     ("solve-greedy-el-negative", ["solve", "{scenario}", "--solver", "greedy", "--grid-el-deg", "-1"], r"el_step_deg must be > 0"),
     ("solve-greedy-alt-0", ["solve", "{scenario}", "--solver", "greedy", "--grid-alt-km", "0"], r"alt_step_m must be > 0"),
+    ("solve-greedy-refine-0", ["solve", "{scenario}", "--solver", "greedy", "--grid-refine", "0"], r"refine must be >= 1"),
     ("solve-grid-without-greedy", ["solve", "{scenario}", *TINY, "--grid-az-deg", "5"], r"unknown option\(s\) az_step_deg"),
     ("solve-generations-0", ["solve", "{scenario}", *TINY, "--generations", "0"], r"generations must be >= 1"),
     ("solve-generations-text", ["solve", "{scenario}", "--generations", "abc"], r"not a valid integer"),

@@ -58,7 +58,7 @@ def _plan_new(
     names = list(given["solvers"]) or list(DEFAULT_SOLVERS)
     common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
     grid = {"az_step_deg": given["grid_az_deg"], "el_step_deg": given["grid_el_deg"]}
-    grid["chunk_size"] = given["grid_chunk"]
+    grid["chunk_size"], grid["refine"] = given["grid_chunk"], given["grid_refine"]
     if given["grid_alt_km"] is not None:
         grid["alt_step_m"] = 1000.0 * given["grid_alt_km"]
     common.update({k: v for k, v in grid.items() if v is not None})
@@ -97,6 +97,7 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
             raise _conflict(flag, given[key], first.get(key))
     grid_flags = (("grid_az_deg", "az_step_deg", 1.0), ("grid_el_deg", "el_step_deg", 1.0))
     grid_flags += (("grid_alt_km", "alt_step_m", 1000.0), ("grid_chunk", "chunk_size", 1))
+    grid_flags += (("grid_refine", "refine", 1),)
     for key, option, scale in grid_flags:
         values = {r.options.get(option) for r in recorded.results.values()} - {None}
         if given[key] is not None and {scale * given[key]} != values:
@@ -278,6 +279,12 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
 @click.option("--grid-el-deg", type=float, help="Greedy's grid elevation step (default 0.1 deg).")
 @click.option("--grid-alt-km", type=float, help="Greedy's grid altitude step (default 1 km).")
 @click.option("--grid-chunk", type=int, help="Greedy's candidates per chunk (default 250000).")
+@click.option(
+    "--grid-refine",
+    type=int,
+    metavar="F",
+    help="Greedy coarse-to-fine: a grid F times coarser, then the best neighbourhoods (1).",
+)
 @click.option(
     "--threshold-m",
     type=float,
