@@ -118,6 +118,21 @@ class Greedy(Solver):
             alt_step_m=opts.alt_step_m,
         )
 
+    @cached_property
+    def haps_allowed(self) -> NDArray[np.bool_] | None:
+        """Which grid points satisfy every per-HAPS user constraint (evaluated once, in
+        chunks); None when there is none."""
+        cs = self.placement.constraints
+        if not any(c.kind == "haps" for c in cs.user_constraints):
+            return None
+        opts = self.options
+        assert isinstance(opts, GreedyOptions)
+        mask = np.empty(len(self.grid), bool)
+        for chunk in self.grid.chunks(opts.chunk_size):
+            stop = chunk.start + len(chunk.az_deg)
+            mask[chunk.start : stop] = allowed(cs, chunk.ecef_m, np.empty((0, 3)), ("haps",))
+        return mask
+
     def initialize(self, X: NDArray | None = None, counts: NDArray | None = None) -> None:
         """Start from the satellites alone (no HAPS chosen)."""
         self.chosen = np.zeros(0, np.int64)
@@ -127,7 +142,12 @@ class Greedy(Solver):
         self.F, self.CV = np.zeros((0, self.problem.n_obj)), np.zeros(0)
         self.partial = _fresh_step()
         self.timings.setdefault("candidates_s", 0.0)
-        _ = self.grid  # options checked against the region before the first step
+        if self.haps_allowed is not None and not self.haps_allowed.any():
+            raise InvalidInputError(
+                f"no point of the {len(self.grid):,}-candidate grid satisfies the per-HAPS "
+                "constraints; relax them or change the grid (--grid-az-deg, --grid-el-deg, "
+                "--grid-alt-km)"
+            )
 
     def step(self) -> None:
         """Add the best candidate to the HAPS chosen so far; a step asked to stop between
@@ -157,12 +177,12 @@ class Greedy(Solver):
         opts = self.options
         assert isinstance(opts, GreedyOptions)
         chosen_m = self.grid.position(self.chosen).reshape(-1, 3)
-        evaluate = _CandidateValues(self.placement, chosen_m)
+        evaluate = _CandidateValues(self.placement, chosen_m, self.haps_allowed)
         if opts.refine > 1:
             self._coarse_to_fine(evaluate, opts)
             return True
         for chunk in self.grid.chunks(opts.chunk_size, start=int(self.partial[0])):
-            values = evaluate(chunk.ecef_m)
+            values = evaluate(chunk.start + np.arange(len(chunk.az_deg)), chunk.ecef_m)
             self.n_evaluations += len(values)
             self.partial = _better(self.partial, values, chunk.start)
             self.hooks.progress(self.generation + self.partial[0] / len(self.grid))
@@ -203,7 +223,7 @@ class Greedy(Solver):
         out = np.empty(len(indices))
         for start in range(0, len(indices), chunk_size):
             part = indices[start : start + chunk_size]
-            out[start : start + len(part)] = evaluate(self.grid.position(part))
+            out[start : start + len(part)] = evaluate(part, self.grid.position(part))
         self.n_evaluations += len(indices)
         return out
 
@@ -237,33 +257,46 @@ def _better(partial: NDArray, values: NDArray, start: int) -> NDArray[np.float64
 
 
 class _CandidateValues:
-    """Average PEB after adding each candidate of a chunk to the chosen HAPS; NaN for the
-    candidates a user constraint forbids."""
+    """Average PEB after adding each candidate to the chosen HAPS; NaN for the candidates a
+    user constraint forbids (``haps_allowed``: the per-HAPS verdict of every grid point)."""
 
-    def __init__(self, problem: PlacementProblem, chosen_m: NDArray[np.float64]) -> None:
+    def __init__(
+        self,
+        problem: PlacementProblem,
+        chosen_m: NDArray[np.float64],
+        haps_allowed: NDArray[np.bool_] | None,
+    ) -> None:
         psi = problem.errors.information_weights()
-        self.problem, self.chosen_m = problem, chosen_m
+        self.problem, self.chosen_m, self.haps_allowed = problem, chosen_m, haps_allowed
         self.weights = (psi.haps_los, psi.haps_nlos, problem.elevation_mask_deg)
         self.current = CurrentFim.with_haps(
             problem._sat.terms, problem.receivers, chosen_m, *self.weights
         )
 
-    def __call__(self, candidates_m: NDArray[np.float64]) -> NDArray[np.float64]:
+    def __call__(self, indices: NDArray[np.int64], candidates_m: NDArray) -> NDArray[np.float64]:
         values = candidate_means(self.current, self.problem.receivers, candidates_m, *self.weights)
-        values[~allowed(self.problem.constraints, candidates_m, self.chosen_m)] = np.nan
+        cs = self.problem.constraints
+        ok = allowed(cs, candidates_m, self.chosen_m, ("pair", "configuration"))
+        if self.haps_allowed is not None:
+            ok &= self.haps_allowed[indices]
+        values[~ok] = np.nan
         return values
 
 
 def allowed(
-    constraints: ConstraintSet, candidates_m: NDArray[np.float64], chosen_m: NDArray[np.float64]
+    constraints: ConstraintSet,
+    candidates_m: NDArray[np.float64],
+    chosen_m: NDArray[np.float64],
+    kinds: tuple[str, ...] = ("haps", "pair", "configuration"),
 ) -> NDArray[np.bool_]:
     """Which candidates (K, 3) complete the chosen HAPS (k, 3) into a configuration that
-    satisfies every user constraint: per-HAPS ones on the candidate, pair ones between each
-    chosen HAPS and the candidate (in configuration order: chosen first), configuration ones
-    on the whole configuration. Grid candidates satisfy the built-ins by construction."""
+    satisfies every user constraint of the given kinds: per-HAPS ones on the candidate, pair
+    ones between each chosen HAPS and the candidate (in configuration order: chosen first),
+    configuration ones on the whole configuration. Grid candidates satisfy the built-ins by
+    construction."""
     ok = np.ones(len(candidates_m), bool)
     p = np.ascontiguousarray(candidates_m.T)
-    for constraint in constraints.user_constraints:
+    for constraint in (c for c in constraints.user_constraints if c.kind in kinds):
         if constraint.kind == "haps":
             amount = constraints.amounts(constraint, [p])
         elif constraint.kind == "pair":

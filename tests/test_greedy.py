@@ -131,7 +131,11 @@ def test_bad_grid_options_and_problems_are_refused(demo) -> None:
         hm.solve(zdt, "greedy")
     prob = hm.PlacementProblem(demo, n_haps=(1, 2))
     prob.subject_to(lambda p: ca.norm_2(p) <= 1.0, name="impossible")
-    with pytest.raises(InvalidInputError, match="no candidate"):
+    with pytest.raises(InvalidInputError, match="no point of the 288-candidate grid"):
+        hm.solve(prob, "greedy", **COARSE)  # before the first step
+    prob = hm.PlacementProblem(demo, n_haps=(1, 2))
+    prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 1e7, name="too_far")
+    with pytest.raises(InvalidInputError, match="no candidate of the grid can be added to the 1"):
         hm.solve(prob, "greedy", **COARSE)
 
 
