@@ -110,7 +110,11 @@ def test_ties_go_to_the_lowest_grid_index_across_chunks(demo, monkeypatch) -> No
 def test_user_constraints_restrict_every_choice(demo) -> None:
     prob = hm.PlacementProblem(demo, n_haps=(1, 3))
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 40e3, name="sep")
+    center = ca.DM(prob.region.center_ecef_m)
+    prob.subject_to(lambda p: ca.norm_2(p - center) <= 80e3, name="range")  # a grid mask
     _, positions = _grid(prob)
+    in_range = np.linalg.norm(positions - prob.region.center_ecef_m, axis=1) <= 80e3
+    assert 0 < in_range.sum() < len(positions)
     result = hm.solve(prob, "greedy", **COARSE)
     chosen = np.empty((0, 3))
     for configuration in sorted((c.ecef_m for c in result.pareto), key=len):
