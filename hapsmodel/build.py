@@ -11,8 +11,10 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+import threading
 import zipfile
 from collections.abc import Callable
+from contextlib import closing
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,7 @@ from hapsmodel import geodesy, orbits, receivers, visibility
 from hapsmodel._version import __version__
 from hapsmodel.cities import City
 from hapsmodel.exceptions import DataFileError, GeometryError
+from hapsmodel.executor import Executor, InProcess
 from hapsmodel.files.hdf5 import remove_stale_temp_files
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import CityMeshData, Scenario
@@ -130,31 +133,83 @@ def _load_checkpoint(path: Path | None, key: str, n: int) -> NDArray | None:
         return None  # a damaged checkpoint is simply recomputed
 
 
+def _resumed(checkpoint: Path | None, key: str, n: int) -> tuple[NDArray[np.float64], int]:
+    """Room for ``n`` masks, the first ones filled from the checkpoint; how many those are."""
+    if checkpoint is not None:
+        remove_stale_temp_files(checkpoint)  # left by a checkpoint write that was killed
+    masks = np.empty((n, visibility.N_AZIMUTH_BINS))
+    done_masks = _load_checkpoint(checkpoint, key, n)
+    done = 0 if done_masks is None else len(done_masks)
+    if done:
+        masks[:done] = done_masks
+    return masks, done
+
+
+class _CityTracer:
+    """The city mesh, sent to each worker once, and its ray tracer, built there on first use
+    and kept with it (an Embree scene does not pickle: only the mesh travels)."""
+
+    def __init__(self, mesh: CityMeshData, threads: int) -> None:
+        self.mesh = mesh
+        self.threads = threads
+        self._tracer: visibility.RayTracer | None = None
+        self._lock = threading.Lock()  # a Dask worker may run several chunks at once
+
+    def __reduce__(self) -> tuple[type, tuple[CityMeshData, int]]:
+        return type(self), (self.mesh, self.threads)
+
+    def tracer(self) -> visibility.RayTracer:
+        with self._lock:
+            if self._tracer is None:
+                self._tracer = visibility.RayTracer(self.mesh, threads=self.threads)
+            return self._tracer
+
+
+def _trace_chunk(rx_enu: NDArray, city: _CityTracer) -> NDArray[np.float64]:
+    """Skyline masks of one chunk of receivers (a task of :func:`trace_masks`)."""
+    return visibility.skyline_masks(city.mesh, rx_enu, tracer=city.tracer())
+
+
 def trace_masks(
     mesh: CityMeshData,
     rx_enu: NDArray,
     progress: ProgressFn | None = None,
     checkpoint: Path | None = None,
+    executor: Executor | None = None,
 ) -> NDArray[np.float64]:
-    """Skyline masks of all receivers, resumable through an optional checkpoint file."""
+    """Skyline masks of all receivers, resumable through an optional checkpoint file.
+
+    Parameters
+    ----------
+    mesh : CityMeshData
+    rx_enu : ndarray, shape (N, 3)
+        Receivers in the mesh's ENU frame (m).
+    progress : callable, optional
+        ``progress(stage, advance, total)``: the receivers resumed, then each chunk traced.
+    checkpoint : Path, optional
+        File where the finished masks are saved after every chunk, and resumed from.
+    executor : Executor, optional
+        Traces the chunks of receivers not yet done (``_MASK_CHUNK`` each): the mesh is
+        scattered once, each worker builds its tracer once, and the masks come back in chunk
+        order, so they are those of the default, in-process trace, bit for bit.
+    """
     key = _mask_key(mesh, rx_enu)
-    if checkpoint is not None:
-        remove_stale_temp_files(checkpoint)  # left by a checkpoint write that was killed
-    masks = np.empty((len(rx_enu), visibility.N_AZIMUTH_BINS))
-    done_masks = _load_checkpoint(checkpoint, key, len(rx_enu))
-    done = 0 if done_masks is None else len(done_masks)
-    if done:
-        masks[:done] = done_masks
+    masks, done = _resumed(checkpoint, key, len(rx_enu))
     if progress is not None:
         progress("ray tracing skyline masks", done, len(rx_enu))
-    tracer = visibility.RayTracer(mesh)
-    for start in range(done, len(rx_enu), _MASK_CHUNK):
-        stop = min(start + _MASK_CHUNK, len(rx_enu))
-        masks[start:stop] = visibility.skyline_masks(mesh, rx_enu[start:stop], tracer=tracer)
-        if checkpoint is not None and stop < len(rx_enu):
-            _save_checkpoint(checkpoint, key, masks, stop)
-        if progress is not None:
-            progress("ray tracing skyline masks", stop - start, len(rx_enu))
+    executor = executor or InProcess()
+    # alone, the tracer casts on two threads; beside other workers, each casts on one
+    city = executor.scatter(_CityTracer(mesh, threads=2 if executor.workers == 1 else 1))
+    starts = range(done, len(rx_enu), _MASK_CHUNK)
+    chunks = (rx_enu[start : start + _MASK_CHUNK] for start in starts)
+    with closing(executor.map(_trace_chunk, chunks, city)) as traced:
+        for start, chunk_masks in zip(starts, traced, strict=True):
+            stop = start + len(chunk_masks)
+            masks[start:stop] = chunk_masks
+            if checkpoint is not None and stop < len(rx_enu):
+                _save_checkpoint(checkpoint, key, masks, stop)
+            if progress is not None:
+                progress("ray tracing skyline masks", stop - start, len(rx_enu))
     if checkpoint is not None:
         checkpoint.unlink(missing_ok=True)
     return masks
@@ -189,7 +244,10 @@ def _orbits(spec: BuildSpec) -> tuple[orbits.OrbitSet, str]:
 
 
 def build_scenario(
-    spec: BuildSpec, progress: ProgressFn | None = None, checkpoint: Path | None = None
+    spec: BuildSpec,
+    progress: ProgressFn | None = None,
+    checkpoint: Path | None = None,
+    executor: Executor | None = None,
 ) -> Scenario:
     """Run the whole pipeline for ``spec``.
 
@@ -200,6 +258,9 @@ def build_scenario(
         ``progress(stage, advance, total)``, called during ray tracing and between stages.
     checkpoint : Path, optional
         File where finished skyline masks are saved as tracing goes, and resumed from.
+    executor : Executor, optional
+        Spreads the ray tracing over its workers (see :func:`trace_masks`); by default it
+        runs in this process.
     """
     spec.validate().check_files()  # every value and input file, before any work
     errors = preset(spec.errors)
@@ -208,7 +269,8 @@ def build_scenario(
     mesh = city.mesh()
     rx_enu, rx_info = _place_receivers(spec, city)
     # rounded to float32 as stored in scenario.h5, so the built and the loaded scenario agree
-    skyline = trace_masks(mesh, rx_enu, progress, checkpoint).astype(np.float32).astype(float)
+    skyline = trace_masks(mesh, rx_enu, progress, checkpoint, executor)
+    skyline = skyline.astype(np.float32).astype(float)
     rx_lla = receivers.enu_to_lla(city, rx_enu)
     rx_ecef = geodesy.lla_to_ecef(rx_lla[:, 0], rx_lla[:, 1], rx_lla[:, 2])
     roi = region_of_interest(skyline, spec.settings.skyline_threshold_deg)

@@ -244,6 +244,29 @@ CASES = [
     Case("spec key", "{w}/key.toml", r"key\.toml: unknown key\(s\) radius_m in \[city\]"),
     Case("spec syntax", "{w}/syntax.toml", r"syntax\.toml is not valid TOML \(.*line \d+"),
     Case("spec step", "{w}/step.toml", "step_s = 0.0 s is not a positive time step"),
+    # the executor
+    Case(
+        "workers zero",
+        f"{SYNTH} --nominal-gps --workers 0",
+        r"workers \(--workers\) must be a whole number >= 1, got 0",
+    ),
+    Case("workers negative", f"{SYNTH} --nominal-gps --workers -2", "whole number >= 1, got -2"),
+    Case("workers not a number", f"{SYNTH} --nominal-gps --workers two", "'two' is not a valid"),
+    Case(
+        "scheduler malformed",
+        f"{SYNTH} --nominal-gps --scheduler 10.0.0.5",
+        r"scheduler address \(--scheduler\) '10\.0\.0\.5' is not tcp://HOST:PORT",
+    ),
+    Case(
+        "scheduler unreachable",
+        f"{SYNTH} --nominal-gps --scheduler tcp://127.0.0.1:1",
+        r"cannot reach the Dask scheduler at tcp://127\.0\.0\.1:1 within 5 s .*check that",
+    ),
+    Case(
+        "workers and scheduler",
+        f"{SYNTH} --nominal-gps --workers 2 --scheduler tcp://127.0.0.1:1",
+        r"give --workers N .* or --scheduler tcp://HOST:PORT .*not both",
+    ),
     # the output
     Case("output exists", f"{SYNTH} --nominal-gps -o {{w}}/exists.h5", "exists; pass --overwrite"),
     Case(

@@ -15,9 +15,12 @@ from hapsmodel.cli.common import (
     check_not_input,
     check_output,
     check_writable_folder,
+    executor_from_options,
+    executor_options,
     stderr_console,
 )
 from hapsmodel.exceptions import HapsmodelError
+from hapsmodel.executor import Executor
 from hapsmodel.files.lock import exclusive_lock
 from hapsmodel.scenario import Scenario
 from hapsmodel.spec import BuildSpec, load_spec
@@ -131,7 +134,7 @@ def _check_files(
     check_writable_folder(output)
 
 
-def _build_with_progress(spec: BuildSpec, checkpoint: Path) -> Scenario:
+def _build_with_progress(spec: BuildSpec, checkpoint: Path, executor: Executor) -> Scenario:
     """Build with a progress bar on stderr that a failed build leaves no trace of."""
     columns = (
         TextColumn("{task.description}"),
@@ -148,7 +151,7 @@ def _build_with_progress(spec: BuildSpec, checkpoint: Path) -> Scenario:
             bar.advance(tasks[stage], advance)
 
         try:
-            return build_scenario(spec, progress=progress, checkpoint=checkpoint)
+            return build_scenario(spec, progress, checkpoint, executor)
         except HapsmodelError:
             bar.live.transient = True  # erased on a terminal, the error line alone remains
             bar.console.quiet = not bar.console.is_terminal  # and never printed to a file
@@ -164,15 +167,24 @@ def _build_with_progress(spec: BuildSpec, checkpoint: Path) -> Scenario:
             raise
 
 
-def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: dict) -> None:
-    """Check everything, build, write atomically, print the summary."""
+def _run_build(
+    spec_file: str | None,
+    output: Path,
+    overwrite: bool,
+    options: dict,
+    executor_args: tuple[int | None, str | None],
+) -> None:
+    """Check everything, start the executor, build, write atomically, print the summary."""
     spec = _spec_from(spec_file, dict(options))
     if spec.name == BuildSpec().name:  # no name given: call it after the output file
         spec = replace(spec, name=output.stem)
     checkpoint = output.with_name(output.name + ".masks-partial.npz")
     _check_files(spec_file, spec, output, checkpoint, overwrite)
-    with exclusive_lock(output):  # one build per output: its checkpoint is not shared
-        scenario = _build_with_progress(spec, checkpoint)
+    with (
+        exclusive_lock(output),  # one build per output: its checkpoint is not shared
+        executor_from_options(*executor_args) as executor,
+    ):
+        scenario = _build_with_progress(spec, checkpoint, executor)
         scenario.save(output)
     click.echo(f"wrote {output}")
     click.echo(format_scenario_summary(scenario_summary(scenario)))
@@ -189,6 +201,18 @@ def _run_build(spec_file: str | None, output: Path, overwrite: bool, options: di
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @_with_build_options
-def build(spec_file: str | None, output: str, overwrite: bool, **options: object) -> None:
-    """Build a scenario file from a TOML SPEC_FILE and/or options (options win)."""
-    _run_build(spec_file, Path(output), overwrite, options)
+@executor_options
+def build(
+    spec_file: str | None,
+    output: str,
+    overwrite: bool,
+    workers: int | None,
+    scheduler: str | None,
+    **options: object,
+) -> None:
+    """Build a scenario file from a TOML SPEC_FILE and/or options (options win).
+
+    --workers / --scheduler spread the skyline-mask ray tracing over a Dask cluster; the file
+    is the same as without them.
+    """
+    _run_build(spec_file, Path(output), overwrite, options, (workers, scheduler))

@@ -1,4 +1,5 @@
-"""What the commands share: output-path checks, the stderr console and JSON-or-text printing."""
+"""What the commands share: output-path checks, the stderr console, JSON-or-text printing and
+the ``--workers`` / ``--scheduler`` options of the executor."""
 
 from __future__ import annotations
 
@@ -13,12 +14,15 @@ import click
 from rich.console import Console
 
 from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.executor import Executor, make_executor
 
 __all__ = [
     "check_not_input",
     "check_output",
     "check_writable_folder",
     "echo_summary",
+    "executor_from_options",
+    "executor_options",
     "same_file",
     "stderr_console",
 ]
@@ -98,3 +102,37 @@ def check_writable_folder(output: Path) -> None:
 def echo_summary(summary: dict[str, Any], as_json: bool, text: Callable[[dict], str]) -> None:
     """Print a summary as one JSON object or as its text."""
     click.echo(json.dumps(summary, indent=2) if as_json else text(summary))
+
+
+def executor_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add ``--workers N`` and ``--scheduler tcp://HOST:PORT`` to a command."""
+    fn = click.option(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="Run the parallel work on the Dask cluster of this scheduler.",
+    )(fn)
+    return click.option(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="Run the parallel work on a local Dask cluster of N worker processes "
+        '(needs pip install "hapsmodel[dask]").',
+    )(fn)
+
+
+def executor_from_options(workers: int | None, scheduler: str | None) -> Executor:
+    """The executor of ``--workers`` / ``--scheduler``: this process when neither is given, a
+    local Dask cluster of N processes, or the cluster of a running Dask scheduler.
+
+    Raises
+    ------
+    InvalidInputError
+        When both are given, when N is not >= 1 or the address is not tcp://HOST:PORT, when
+        no scheduler answers there, or when dask is not installed.
+    """
+    if workers is not None and scheduler is not None:
+        raise InvalidInputError(
+            "give --workers N (a local Dask cluster) or --scheduler tcp://HOST:PORT (an "
+            "existing one, which has its own workers), not both"
+        )
+    return make_executor(workers=workers, scheduler=scheduler)
