@@ -25,13 +25,14 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.executor import Executor, InProcess
 from hapsmodel.solvers.search import SearchProblem
 
 __all__ = ["RunHooks", "Solver", "SolverOptions", "check_seed", "real_number", "whole_number"]
@@ -111,6 +112,7 @@ class RunHooks:
     should_stop: Callable[[], bool] = _never
     save: Callable[[], None] = _nothing
     progress: Callable[[float], None] = _nothing
+    executor: Executor = field(default_factory=InProcess)
 
 
 class Solver:

@@ -16,6 +16,7 @@ the solver's Pareto set after step k.
 from __future__ import annotations
 
 import time
+from contextlib import closing
 from dataclasses import dataclass
 from functools import cached_property
 from typing import ClassVar
@@ -27,6 +28,7 @@ from hapsmodel.compiled_constraint import FEASIBILITY_TOL
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
+from hapsmodel.objective import ReceiverSet
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
@@ -181,15 +183,19 @@ class Greedy(Solver):
         if opts.refine > 1:
             self._coarse_to_fine(evaluate, opts)
             return True
-        for chunk in self.grid.chunks(opts.chunk_size, start=int(self.partial[0])):
-            values = evaluate(chunk.start + np.arange(len(chunk.az_deg)), chunk.ecef_m)
-            self.n_evaluations += len(values)
-            self.partial = _better(self.partial, values, chunk.start)
-            self.hooks.progress(self.generation + self.partial[0] / len(self.grid))
-            if self.partial[0] < len(self.grid):
-                if self.hooks.should_stop():
-                    return False
-                self.hooks.save()
+        executor = self.hooks.executor
+        starts = range(int(self.partial[0]), len(self.grid), opts.chunk_size)
+        shared = executor.scatter((self.grid, opts.chunk_size, evaluate.kernel_inputs()))
+        with closing(executor.map(_chunk_means, starts, shared)) as chunks:
+            for start, means in zip(starts, chunks, strict=True):
+                values = evaluate.restricted(self.grid, start, means)
+                self.n_evaluations += len(values)
+                self.partial = _better(self.partial, values, start)
+                self.hooks.progress(self.generation + self.partial[0] / len(self.grid))
+                if self.partial[0] < len(self.grid):
+                    if self.hooks.should_stop():
+                        return False
+                    self.hooks.save()
         return True
 
     def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
@@ -273,12 +279,33 @@ class _CandidateValues:
             problem._sat.terms, problem.receivers, chosen_m, *self.weights
         )
 
+    def kernel_inputs(self) -> tuple[CurrentFim, ReceiverSet, tuple[float, float, float]]:
+        """What :func:`candidate_means` needs besides the candidates (sent to workers)."""
+        return self.current, self.problem.receivers, self.weights
+
     def __call__(self, indices: NDArray[np.int64], candidates_m: NDArray) -> NDArray[np.float64]:
         values = candidate_means(self.current, self.problem.receivers, candidates_m, *self.weights)
-        cs = self.problem.constraints
-        ok = allowed(cs, candidates_m, self.chosen_m, ("pair", "configuration"))
-        if self.haps_allowed is not None:
-            ok &= self.haps_allowed[indices]
+        return self._masked(indices, candidates_m, values)
+
+    def restricted(
+        self, grid: CandidateGrid, start: int, means: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """The means of the grid run from flat index ``start`` with the forbidden ones NaN
+        (their positions recomputed here only when a pair or configuration constraint needs
+        them)."""
+        indices = start + np.arange(len(means))
+        kinds = {c.kind for c in self.problem.constraints.user_constraints}
+        positions = grid.position(indices) if kinds - {"haps"} else None
+        return self._masked(indices, positions, means)
+
+    def _masked(
+        self, indices: NDArray[np.int64], candidates_m: NDArray | None, values: NDArray
+    ) -> NDArray[np.float64]:
+        mask = self.haps_allowed
+        ok = np.ones(len(values), bool) if mask is None else mask[indices]
+        if candidates_m is not None:
+            cs = self.problem.constraints
+            ok &= allowed(cs, candidates_m, self.chosen_m, ("pair", "configuration"))
         values[~ok] = np.nan
         return values
 
@@ -322,3 +349,13 @@ def _flat(shape: tuple[int, int, int], i_az: NDArray, i_el: NDArray) -> NDArray[
         np.meshgrid(np.unique(i_az), np.unique(i_el), np.arange(shape[2]), indexing="ij"), shape
     )
     return np.sort(grid.ravel()).astype(np.int64)
+
+
+def _chunk_means(
+    start: int, shared: tuple[CandidateGrid, int, tuple[CurrentFim, ReceiverSet, tuple]]
+) -> NDArray[np.float64]:
+    """The average PEB of every candidate of the grid chunk starting at flat index ``start``
+    (a task of the executor: the grid, chunk size and kernel inputs are scattered once)."""
+    grid, chunk_size, (current, receivers, weights) = shared
+    chunk = next(grid.chunks(chunk_size, workers=1, start=start))
+    return candidate_means(current, receivers, chunk.ecef_m, *weights)

@@ -46,6 +46,7 @@ import numpy as np
 
 from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.executor import Executor
 from hapsmodel.result import Checkpoint, FinalPopulation, Result
 from hapsmodel.solvers.base import RunHooks, Solver, SolverOptions, real_number, whole_number
 from hapsmodel.solvers.population import initial_population
@@ -396,6 +397,7 @@ def run(
     resume: Checkpoint | None = None,
     on_progress: Callable[[Solver, float], None] | None = None,
     checkpoint_every_s: float = 60.0,
+    executor: Executor | None = None,
 ) -> dict[str, Result]:
     """Run several solvers side by side in fair-comparison mode (see the module notes).
 
@@ -422,6 +424,9 @@ def run(
     checkpoint_every_s : float
         Within a long step, call ``on_checkpoint`` at most this often (seconds), so a killed
         run resumes inside the step.
+    executor : Executor, optional
+        Where solvers may spread independent work (greedy: candidate chunks); this process
+        by default. Results do not depend on it.
 
     Returns
     -------
@@ -469,6 +474,7 @@ def run(
             should_stop or solver.hooks.should_stop,
             within or solver.hooks.save,
             partial(on_progress, solver) if on_progress is not None else solver.hooks.progress,
+            executor or solver.hooks.executor,
         )
     while not loop.done:
         whole = loop.round(on_step)

@@ -20,8 +20,14 @@ from typing import Any
 import click
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from hapsmodel.cli.common import check_output, stderr_console
+from hapsmodel.cli.common import (
+    check_output,
+    executor_from_options,
+    executor_options,
+    stderr_console,
+)
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.executor import Executor
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.lock import exclusive_locks
 from hapsmodel.problem import PlacementProblem
@@ -184,8 +190,9 @@ def _elite_text(entry: dict[str, Any], threshold_m: float) -> str:
     return f"elite {entry['elite_count']} HAPS {entry['elite_peb_m']:.3f} m ({mark})"
 
 
-def _execute(plan: _Plan) -> dict[str, Any]:
-    """Run the plan with a progress bar per solver, checkpoints and the Ctrl-C handler."""
+def _execute(plan: _Plan, executor: Executor) -> dict[str, Any]:
+    """Run the plan with a progress bar per solver, checkpoints and the Ctrl-C handler;
+    independent work of the solvers (greedy's candidate chunks) on ``executor``."""
     threshold_m = float(plan.problem.threshold_m)
     columns = (
         TextColumn("{task.description:<10}"),
@@ -244,6 +251,7 @@ def _execute(plan: _Plan) -> dict[str, Any]:
                 checkpoint_every=plan.checkpoint_every,
                 checkpoint_every_s=plan.checkpoint_every_s,
                 resume=plan.resume,
+                executor=executor,
             )
     finally:
         if bar.live.is_started:
@@ -320,6 +328,7 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     help="Continue the run saved in this result file (same scenario).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing result file.")
+@executor_options
 def solve(
     scenario_file: str, output: str | None, resume: str | None, overwrite: bool, **given: Any
 ) -> None:
@@ -344,8 +353,12 @@ def solve(
             click.echo(format_result_summary(result_summary(read_results(resume))))
             return
     inputs = [] if resume is None else [Path(resume)]
-    with exclusive_locks([plan.output, *inputs]):
-        results = _execute(plan)
+    workers, scheduler = given["workers"], given["scheduler"]
+    with (
+        exclusive_locks([plan.output, *inputs]),
+        executor_from_options(workers, scheduler) as executor,
+    ):
+        results = _execute(plan, executor)
     if any(r.status == "interrupted" for r in results.values()):
         step = min(r.generation for r in results.values())
         click.echo(
