@@ -11,6 +11,9 @@ of a greedy run), and times, on slices of the method's full grid (0.1 deg x 0.1 
   ratio of the two rates;
 * the projected wall time of the exhaustive run, 14.4 M candidates x 8 steps, from the
   kernel's measured rate (goal <= 20 minutes on 2 cores);
+* with ``--dask``: one greedy step on Wall Street (a 1 x 0.5 deg x 1 km grid, 8 chunks) on a
+  Dask LocalCluster of 1 worker and of 2 workers, one thread each (numba too), and the
+  speed-up (goal >= 1.7x on 2 cores);
 * with ``--agreement DEG``: exhaustive greedy on a DEG x DEG x 1 km grid against the
   coarse-to-fine mode (``refine`` 3, 5 and 10): evaluations, wall time, the chosen average PEB
   per count and how many steps chose the exhaustive candidate.
@@ -22,6 +25,7 @@ Run from the repository root: ``python -m benchmarks.bench_greedy`` (``--slice``
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -31,8 +35,10 @@ import numpy as np
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem, Result, solve
 from hapsmodel.build import build_scenario
+from hapsmodel.executor import make_executor
 from hapsmodel.grid import CandidateGrid
 from hapsmodel.rank_one import CurrentFim, candidate_means
+from hapsmodel.solvers.run import run
 from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
@@ -45,6 +51,7 @@ def main() -> None:
     parser.add_argument("--slice", type=int, default=200_000, help="candidates for the kernel")
     parser.add_argument("--reference", type=int, default=2_000, help="candidates, reference")
     parser.add_argument("--agreement", type=float, default=0.0, help="grid step (deg) to compare")
+    parser.add_argument("--dask", action="store_true", help="time a step on 1 and 2 workers")
     args = parser.parse_args()
     shared_data()
     prob = PlacementProblem(build_scenario(load_spec(SPEC)))
@@ -87,6 +94,29 @@ def main() -> None:
     )
     if args.agreement > 0:
         _agreement(prob, args.agreement)
+    if args.dask:
+        _dask_speedup(prob)
+
+
+def _dask_speedup(prob: PlacementProblem) -> None:
+    """One greedy step on Dask LocalClusters of 1 and 2 single-threaded workers."""
+    os.environ["NUMBA_NUM_THREADS"] = "1"  # inherited by the worker processes
+    one_step = PlacementProblem(prob.scenario, n_haps=(1, 1))
+    options = {"az_step_deg": 1.0, "el_step_deg": 0.5, "alt_step_m": 1000.0, "chunk_size": 36_000}
+    seconds, results = {}, {}
+    for workers in (1, 2):
+        with make_executor(workers=workers) as executor:
+            warm = {**options, "az_step_deg": 90.0, "chunk_size": 50}  # every worker compiles
+            run(one_step, ["greedy"], warm, executor=executor)
+            t0 = time.perf_counter()
+            results[workers] = run(one_step, ["greedy"], options, executor=executor)["greedy"]
+            seconds[workers] = time.perf_counter() - t0
+    same = np.array_equal(results[1].X, results[2].X) and np.array_equal(results[1].F, results[2].F)
+    print(
+        f"greedy step on Dask (288,000 candidates in 8 chunks, 1 thread per worker): 1 worker "
+        f"{seconds[1]:.1f} s, 2 workers {seconds[2]:.1f} s, speed-up "
+        f"{seconds[1] / seconds[2]:.2f}x (goal >= 1.7x); same result: {'yes' if same else 'NO'}"
+    )
 
 
 def _agreement(prob: PlacementProblem, step_deg: float) -> None:
