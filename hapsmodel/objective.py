@@ -222,9 +222,7 @@ def _population_kernel(
 ):
     for p in numba.prange(pos.shape[0]):
         hc = np.empty((10, rx.shape[1]))
-        haps_terms(
-            pos[p], counts[p], rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, hc
-        )
+        haps_terms(pos[p], counts[p], rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, hc)
         each = out_each[p] if per_receiver else out_each[0]
         out_mean[p] = snapshot_mean(sat, hc, gdop, per_receiver, each)
 

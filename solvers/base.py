@@ -35,7 +35,15 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.solvers.search import SearchProblem
 
-__all__ = ["RunHooks", "Solver", "SolverOptions", "check_seed", "real_number", "whole_number"]
+__all__ = [
+    "RunHooks",
+    "Solver",
+    "SolverOptions",
+    "ThrottledSave",
+    "check_seed",
+    "real_number",
+    "whole_number",
+]
 
 _SEED_MAX = 2**63 - 1
 
@@ -113,6 +121,19 @@ class RunHooks:
     save: Callable[[], None] = _nothing
     progress: Callable[[float], None] = _nothing
     executor: Executor = field(default_factory=InProcess)
+
+
+class ThrottledSave:
+    """The run loop's ``save`` hook for long steps: ``save("running")`` once ``every_s``
+    seconds have passed since the last one written within a step."""
+
+    def __init__(self, save: Callable[[str], Any], every_s: float) -> None:
+        self.save, self.every_s, self.last = save, every_s, time.monotonic()
+
+    def __call__(self) -> None:
+        if time.monotonic() - self.last >= self.every_s:
+            self.save("running")
+            self.last = time.monotonic()
 
 
 class Solver:

@@ -48,7 +48,14 @@ from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.result import Checkpoint, FinalPopulation, Result
-from hapsmodel.solvers.base import RunHooks, Solver, SolverOptions, real_number, whole_number
+from hapsmodel.solvers.base import (
+    RunHooks,
+    Solver,
+    SolverOptions,
+    ThrottledSave,
+    real_number,
+    whole_number,
+)
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
 from hapsmodel.solvers.search import SearchProblem, as_search_problem
@@ -371,19 +378,6 @@ def _check_same_options(name: str, result: Result, options: SolverOptions) -> No
         )
 
 
-class _WithinStep:
-    """The ``save`` hook of long steps: a running checkpoint once ``every_s`` seconds have
-    passed since the last one written within a step."""
-
-    def __init__(self, save: Callable[[str], Any], every_s: float) -> None:
-        self.save, self.every_s, self.last = save, every_s, time.monotonic()
-
-    def __call__(self) -> None:
-        if time.monotonic() - self.last >= self.every_s:
-            self.save("running")
-            self.last = time.monotonic()
-
-
 def run(
     problem: Any,
     names: Sequence[str],
@@ -468,7 +462,7 @@ def run(
             save("running")
     else:
         loop.restore(resume)
-    within = _WithinStep(save, every_s) if on_checkpoint is not None else None
+    within = ThrottledSave(save, every_s) if on_checkpoint is not None else None
     for solver in loop.solvers.values():
         solver.hooks = RunHooks(
             should_stop or solver.hooks.should_stop,

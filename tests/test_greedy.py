@@ -146,6 +146,7 @@ def test_bad_grid_options_and_problems_are_refused(demo) -> None:
 def _same(a: hm.Result, b: hm.Result) -> None:
     for key in ("X", "counts", "F", "CV"):
         assert np.array_equal(getattr(a, key), getattr(b, key), equal_nan=True), key
+
     def text(history: list) -> str:  # NaN compares equal as text
         return json.dumps([{k: v for k, v in e.items() if k != "runtime_s"} for e in history])
 
