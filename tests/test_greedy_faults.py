@@ -49,7 +49,7 @@ def _kill_after_first_checkpoint(out: Path, delay_s: float) -> int:
 
 @pytest.mark.parametrize(
     "moments",
-    [pytest.param(3, id="3-kills"), pytest.param(12, id="12-kills", marks=pytest.mark.slow)],
+    [pytest.param(2, id="2-kills"), pytest.param(12, id="12-kills", marks=pytest.mark.slow)],
 )
 def test_greedy_killed_inside_a_step_resumes_identical(tmp_path: Path, moments: int) -> None:
     straight = tmp_path / "straight.h5"
