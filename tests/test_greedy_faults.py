@@ -7,44 +7,17 @@ uninterrupted run (Pareto set, evaluations, history without wall times).
 
 from __future__ import annotations
 
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_solve_faults import _leftovers, _same_run
+from test_solve_faults import _kill_at, _leftovers, _same_run, _solve
 
 from hapsmodel.result import read_results
 
-DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 RUN = ["--solver", "greedy", "--grid-az-deg", "2", "--grid-el-deg", "2", "--grid-alt-km", "1"]
 RUN += ["--grid-chunk", "2000", "--n-max", "5", "--checkpoint-every-s", "0"]
 CANDIDATES = 180 * 40 * 5  # azimuths x elevations 10..88 x altitudes 18..22 km
-
-
-def _solve(args: list[str]) -> subprocess.CompletedProcess[str]:
-    command = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), *args]
-    return subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
-
-
-def _kill_after_first_checkpoint(out: Path, delay_s: float) -> int:
-    command = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), *RUN, "-o", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        while not out.exists():
-            assert process.poll() is None and time.monotonic() < deadline, "no checkpoint"
-            time.sleep(0.01)
-        time.sleep(delay_s)
-        process.send_signal(signal.SIGKILL)
-        process.wait(timeout=30)
-    finally:
-        if process.poll() is None:
-            process.kill()
-    return process.returncode
 
 
 @pytest.mark.parametrize(
@@ -53,19 +26,19 @@ def _kill_after_first_checkpoint(out: Path, delay_s: float) -> int:
 )
 def test_greedy_killed_inside_a_step_resumes_identical(tmp_path: Path, moments: int) -> None:
     straight = tmp_path / "straight.h5"
-    assert _solve([*RUN, "-o", str(straight)]).returncode == 0
+    assert _solve([*RUN, "-o", str(straight)], None).returncode == 0
     expected = read_results(straight)
     inside = 0
     for k, delay_s in enumerate(np.random.default_rng(17).uniform(0.2, 2.5, moments)):
         folder = tmp_path / f"kill{k}"
         folder.mkdir()
         out = folder / "run.h5"
-        if _kill_after_first_checkpoint(out, float(delay_s)) == 0:
-            again = _solve([*RUN, "-o", str(out), "--overwrite"])
+        if _kill_at(out, None, float(delay_s), RUN) == 0:
+            again = _solve([*RUN, "-o", str(out), "--overwrite"], None)
         else:
             partial = read_results(out).checkpoint().states["greedy"]["partial"]
             inside += int(0 < partial[0] < CANDIDATES)
-            again = _solve(["--resume", str(out)])
+            again = _solve(["--resume", str(out)], None)
         assert again.returncode == 0, again.stderr
         _same_run(read_results(out), expected)
         assert _leftovers(folder) == []

@@ -34,7 +34,7 @@ DEMO_H5 = TESTS.parent / "scenarios" / "demo.h5"
 RUN = ["--solver", TOY_NAME, "--solver", TOY_WIDE_NAME, "--generations", "8", "--pop-size", "8"]
 
 
-def _solve(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+def _solve(args: list[str], env: dict[str, str] | None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), *args],
         env=env,
@@ -66,9 +66,10 @@ def _leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
 
 
-def _kill_at(out: Path, env: dict[str, str], delay_s: float) -> int:
-    """Start the run, wait for its first checkpoint, wait ``delay_s`` more, SIGKILL it."""
-    args = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), *RUN]
+def _kill_at(out: Path, env: dict[str, str] | None, delay_s: float, run: list[str] = RUN) -> int:
+    """Start the run (``run``: its solve options), wait for its first checkpoint, wait
+    ``delay_s`` more, SIGKILL it."""
+    args = [sys.executable, "-m", "hapsmodel", "solve", str(DEMO_H5), *run]
     args += ["--checkpoint-every", "1", "-o", str(out)]
     process = subprocess.Popen(
         args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
