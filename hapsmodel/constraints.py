@@ -197,18 +197,12 @@ class ConstraintSet:
         out: dict[str, NDArray[np.float64]] = {}
         for constraint in self._constraints:
             amount = np.zeros(n_pop)
-            replay = self._replays.get(constraint.name)
-            if constraint.kind == "haps" and haps_k.size and replay is not None:
-                _max_amounts(replay(haps), constraint.is_equality, haps_k, amount)
-            elif constraint.kind == "haps" and haps_k.size:
-                _scatter_max(amount, haps_k, _evaluate(constraint, [haps]))
+            if constraint.kind == "haps" and haps_k.size:
+                _scatter_max(amount, haps_k, self.amounts(constraint, [haps]))
             elif constraint.kind == "pair":
                 pair_k, first, second = pairs = pairs or _pairs(positions, counts_arr)
-                if pair_k.size and replay is not None:
-                    g = replay(np.vstack([first, second]))
-                    _max_amounts(g, constraint.is_equality, pair_k, amount)
-                elif pair_k.size:
-                    _scatter_max(amount, pair_k, _evaluate(constraint, [first, second]))
+                if pair_k.size:
+                    _scatter_max(amount, pair_k, self.amounts(constraint, [first, second]))
             elif constraint.kind == "configuration":
                 _configuration_amounts(constraint, positions, counts_arr, amount)
             out[constraint.name] = np.where(amount <= FEASIBILITY_TOL, 0.0, amount)
@@ -219,15 +213,14 @@ class ConstraintSet:
     ) -> NDArray[np.float64]:
         """Violation amounts (K,) of one constraint of the set at column-stacked arguments:
         ``[p]`` (3, K) for a per-HAPS constraint, ``[p, q]`` for a pair, ``[P]`` (3, K n) for
-        configurations of n HAPS; replayed in numba when it can be, as in
-        :meth:`violations` (amounts not clipped at the tolerance)."""
+        configurations of n HAPS; replayed in numba when it can be, else by CasADi (amounts
+        not clipped at the tolerance). :meth:`violations` evaluates every constraint by it."""
         replay = self._replays.get(constraint.name)
         if replay is None or constraint.kind == "configuration":
             return _evaluate(constraint, args, n)
-        g = replay(np.ascontiguousarray(np.vstack(args)))
-        out = np.zeros(g.shape[1])
-        _max_amounts(g, constraint.is_equality, np.arange(g.shape[1]), out)
-        return out
+        return _replayed_amounts(
+            replay(np.ascontiguousarray(np.vstack(args))), constraint.is_equality
+        )
 
     def total_violation(
         self, positions_ecef_m: ArrayLike, counts: ArrayLike | None = None
@@ -274,16 +267,18 @@ def _evaluate(
 
 
 @numba.njit(cache=True)
-def _max_amounts(g, equality, owner, out):  # type: ignore[no-untyped-def]
-    """``out[owner[j]] = max(out[owner[j]], amount of column j of g)``, amounts as in
-    :meth:`Constraint.amounts` (``max(0, -g)`` or ``|g|``, NaN as infinite)."""
+def _replayed_amounts(g, equality):  # type: ignore[no-untyped-def]
+    """Amount of every column of ``g`` (m, K) as in :meth:`Constraint.amounts`:
+    ``max(0, -g)`` or ``|g|`` over the components, NaN as infinite."""
+    out = np.zeros(g.shape[1])
     for j in range(g.shape[1]):
-        amount = out[owner[j]]
+        amount = 0.0
         for c in range(g.shape[0]):
             v = abs(g[c, j]) if equality[c] else -g[c, j]
             v = np.inf if np.isnan(v) else v
             amount = v if v > amount else amount
-        out[owner[j]] = amount
+        out[j] = amount
+    return out
 
 
 def _scatter_max(out: NDArray[np.float64], index: NDArray[np.int64], values: ArrayLike) -> None:
