@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from hapsmodel.compiled_constraint import FEASIBILITY_TOL
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.row_terms import RowTerms, evaluate_rows
+from hapsmodel.row_terms import RowTerms, evaluate_rows, term_members
 
 __all__ = ["constraint_rows", "first_order_projection", "nudged"]
 
@@ -41,16 +41,15 @@ def constraint_rows(
     configuration rows once; with their lower and upper bounds (``[0, inf)``, or ``[0, 0]``
     for equalities).
     """
-    columns = [positions_m[:, i] for i in range(n)]
-    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     values, lower, upper = [], [], []
     for constraint in constraint_set:
-        if constraint.kind == "haps":
-            calls = [constraint.function_for()(p) for p in columns]
-        elif constraint.kind == "pair":
-            calls = [constraint.function_for()(columns[i], columns[j]) for i, j in pairs]
-        else:
+        if constraint.kind == "configuration":
             calls = [constraint.function_for(n)(positions_m)]
+        else:
+            calls = [
+                constraint.function_for()(*(positions_m[:, i] for i in members))
+                for members in term_members(constraint.kind, n)
+            ]
         lo, hi = constraint.bounds_for(n)
         values.extend(calls)
         lower.extend([lo] * len(calls))

@@ -10,7 +10,7 @@ to (a *term*), and scattered into the rows of the whole configuration. The curva
 runs only for terms with a non-zero multiplier, so a step of the batched projection of
 :mod:`hapsmodel.first_order` costs the rows and gradients plus the curvature of the active
 terms, not the dense Hessian of every row. The rows come in the order of
-:func:`hapsmodel.first_order.constraint_rows`.
+:func:`term_members`, which :func:`hapsmodel.first_order.constraint_rows` shares.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from hapsmodel.compiled_constraint import Constraint
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.sx_replay import SxReplay, replay_point
 
-__all__ = ["RowTerms", "evaluate_rows"]
+__all__ = ["RowTerms", "evaluate_rows", "term_members"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class RowTerms:
             value_program, curvature_program = len(replays), len(replays) + 1
             replays.extend(pair)
             rows = constraint.is_equality_for(n)
-            for members in _members(constraint.kind, n):
+            for members in term_members(constraint.kind, n):
                 terms.append([value_program, curvature_program, len(equality), rows.size])
                 terms[-1].append(len(members))
                 haps.append(list(members) + [0] * (n - len(members)))
@@ -87,8 +87,10 @@ class RowTerms:
         )
 
 
-def _members(kind: str, n: int) -> list[tuple[int, ...]]:
-    """The HAPS of each term of a constraint of ``kind`` on n HAPS."""
+def term_members(kind: str, n: int) -> list[tuple[int, ...]]:
+    """The HAPS of each term of a constraint of ``kind`` on n HAPS, in row order: each HAPS
+    (per-HAPS), each pair ``i < j`` (pair), all of them once (configuration). The rows of
+    :func:`hapsmodel.first_order.constraint_rows` come in this order too."""
     if kind == "haps":
         return [(i,) for i in range(n)]
     if kind == "pair":
