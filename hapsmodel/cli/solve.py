@@ -44,6 +44,16 @@ __all__ = ["solve"]
 _DEFAULT_CHECKPOINT_EVERY = 10
 
 
+_GRID_FLAGS = (
+    ("grid_az_deg", "az_step_deg", 1.0),
+    ("grid_el_deg", "el_step_deg", 1.0),
+    ("grid_alt_km", "alt_step_m", 1000.0),
+    ("grid_chunk", "chunk_size", 1),
+    ("grid_refine", "refine", 1),
+)
+"""Greedy's command-line grid options: flag, solver option, and the factor between them."""
+
+
 @dataclass
 class _Plan:
     """Everything a solve needs, checked before anything runs or is written."""
@@ -63,11 +73,13 @@ def _plan_new(
 ) -> _Plan:
     names = list(given["solvers"]) or list(DEFAULT_SOLVERS)
     common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
-    grid = {"az_step_deg": given["grid_az_deg"], "el_step_deg": given["grid_el_deg"]}
-    grid["chunk_size"], grid["refine"] = given["grid_chunk"], given["grid_refine"]
-    if given["grid_alt_km"] is not None:
-        grid["alt_step_m"] = 1000.0 * given["grid_alt_km"]
-    common.update({k: v for k, v in grid.items() if v is not None})
+    common.update(
+        {
+            option: scale * given[flag]
+            for flag, option, scale in _GRID_FLAGS
+            if given[flag] is not None
+        }
+    )
     options = solver_options(names, common)
     every = given["checkpoint_every"]
     every = _DEFAULT_CHECKPOINT_EVERY if every is None else every
@@ -101,10 +113,7 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
     for key, flag in (("pop_size", "--pop-size"), ("seed", "--seed")):
         if given[key] is not None and given[key] != first.get(key):
             raise _conflict(flag, given[key], first.get(key))
-    grid_flags = (("grid_az_deg", "az_step_deg", 1.0), ("grid_el_deg", "el_step_deg", 1.0))
-    grid_flags += (("grid_alt_km", "alt_step_m", 1000.0), ("grid_chunk", "chunk_size", 1))
-    grid_flags += (("grid_refine", "refine", 1),)
-    for key, option, scale in grid_flags:
+    for key, option, scale in _GRID_FLAGS:
         values = {r.options.get(option) for r in recorded.results.values()} - {None}
         if given[key] is not None and {scale * given[key]} != values:
             raise _conflict(f"--{key.replace('_', '-')}", given[key], sorted(values) or "unset")
