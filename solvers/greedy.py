@@ -314,7 +314,7 @@ def allowed(
     constraints: ConstraintSet,
     candidates_m: NDArray[np.float64],
     chosen_m: NDArray[np.float64],
-    kinds: tuple[str, ...] = ("haps", "pair", "configuration"),
+    kinds: tuple[str, ...],
 ) -> NDArray[np.bool_]:
     """Which candidates (K, 3) complete the chosen HAPS (k, 3) into a configuration that
     satisfies every user constraint of the given kinds: per-HAPS ones on the candidate, pair
