@@ -5,12 +5,13 @@ of a greedy run), and times, on slices of the method's full grid (0.1 deg x 0.1 
 14.4 M candidates), all measured in this run:
 
 * the rank-one kernel (:func:`hapsmodel.rank_one.candidate_means`): candidate x receiver x
-  snapshot updates per second;
+  snapshot updates per second, in float64 and screened (float32 updates, what the default
+  ``precision="mixed"`` scans the grid with), and the screening's largest relative error;
 * the straightforward reference: every candidate's configuration through
   ``PlacementProblem.avg_peb`` (the FIM rebuilt from every source, closed-form PEB), and the
   ratio of the two rates;
 * the projected wall time of the exhaustive run, 14.4 M candidates x 8 steps, from the
-  kernel's measured rate (goal <= 20 minutes on 2 cores);
+  screened and the float64 kernels' measured rates (goal <= 20 minutes on 2 cores);
 * with ``--dask``: one greedy step on Wall Street (a 1 x 0.5 deg x 1 km grid, 8 chunks) on a
   Dask LocalCluster of 1 worker and of 2 workers, one thread each (numba too), and the
   speed-up (goal >= 1.7x on 2 cores);
@@ -63,12 +64,14 @@ def main() -> None:
     rng = np.random.default_rng(0)
     picks = np.sort(rng.choice(len(grid), args.slice, replace=False))
     candidates = grid.position(picks)
-    candidate_means(current, prob.receivers, candidates[:10], *weights)  # compile
-    t0 = time.perf_counter()
-    values = candidate_means(current, prob.receivers, candidates, *weights)
-    kernel_s = time.perf_counter() - t0
     cells = prob.receivers.n * prob.snapshot_indices.size
-    kernel_rate = args.slice * cells / kernel_s
+    rates, runs = {}, {}
+    for screen in (False, True):
+        candidate_means(current, prob.receivers, candidates[:10], *weights, screen=screen)
+        t0 = time.perf_counter()
+        runs[screen] = candidate_means(current, prob.receivers, candidates, *weights, screen=screen)
+        rates[screen] = args.slice * cells / (time.perf_counter() - t0)
+    values, screen_error = runs[False], np.max(np.abs(runs[True] / runs[False] - 1.0))
 
     subset = candidates[: args.reference]
     configurations = [np.vstack([chosen, p[None]]) for p in subset]
@@ -79,19 +82,24 @@ def main() -> None:
     reference_rate = args.reference * cells / reference_s
     agree = np.max(np.abs(values[: args.reference] / reference - 1.0))
 
-    projected_min = len(grid) * STEPS * cells / kernel_rate / 60.0
     print(
         f"Wall Street: {prob.receivers.n} ROI receivers x {prob.snapshot_indices.size} "
         f"snapshots; grid {len(grid):,} candidates; numba threads {numba.get_num_threads()}"
     )
-    print(f"rank-one kernel : {kernel_rate:.3g} updates/s ({args.slice:,} candidates)")
-    print(f"reference       : {reference_rate:.3g} updates/s ({args.reference:,} candidates)")
-    print(f"ratio           : {kernel_rate / reference_rate:.1f}x (largest relative difference "
-          f"{agree:.1e})")  # fmt: skip
-    print(
-        f"projected exhaustive run ({len(grid):,} x {STEPS} steps): {projected_min:.1f} min "
-        f"(goal <= {GOAL_MIN:.0f} min)"
-    )
+    print(f"rank-one kernel, float64  : {rates[False]:.3g} updates/s ({args.slice:,} candidates)")
+    print(f"rank-one kernel, screened : {rates[True]:.3g} updates/s (largest relative error "
+          f"{screen_error:.1e})")  # fmt: skip
+    print(f"reference                 : {reference_rate:.3g} updates/s ({args.reference:,} "
+          "candidates)")  # fmt: skip
+    for screen, label in ((False, "float64 "), (True, "screened")):
+        print(f"ratio {label}            : {rates[screen] / reference_rate:.1f}x")
+    print(f"float64 vs reference: largest relative difference {agree:.1e}")
+    for screen, label in ((True, "mixed precision (default)"), (False, "float64")):
+        minutes = len(grid) * STEPS * cells / rates[screen] / 60.0
+        print(
+            f"projected exhaustive run, {label} ({len(grid):,} x {STEPS} steps): "
+            f"{minutes:.1f} min (goal <= {GOAL_MIN:.0f} min)"
+        )
     if args.agreement > 0:
         _agreement(prob, args.agreement)
     if args.dask:

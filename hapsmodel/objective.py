@@ -126,14 +126,14 @@ def azimuth_bin_of(east: float, north: float, base: NDArray, edge: NDArray) -> i
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
-def _directions(px, py, pz, rx, enu, unit, bins):  # type: ignore[no-untyped-def]
-    """Pass 1 of one HAPS, vectorized over receivers: unit LOS vector, sin(elevation), bin.
+def _directions(px, py, pz, rx, enu, unit, east_north):  # type: ignore[no-untyped-def]
+    """Pass 1 of one HAPS, vectorized over receivers: unit LOS vector and local directions.
 
-    ``unit`` (4, R) receives ux, uy, uz and the sine of the elevation, ``bins`` (R,) the
-    azimuth bin. The frame rows are read before the receiver position: LLVM then associates
-    the three dot products exactly as in the earlier per-receiver loop (bit-identical sines).
+    ``unit`` (4, R) receives ux, uy, uz and the sine of the elevation, ``east_north`` (2, R)
+    the east and north components of the unit vector. The frame rows are read before the
+    receiver position: LLVM then associates the three dot products exactly as in the earlier
+    per-receiver loop (bit-identical sines).
     """
-    bin_base, bin_edge = _BIN_BASE, _BIN_EDGE
     for r in range(rx.shape[1]):
         e0, e1, e2 = enu[0, r], enu[1, r], enu[2, r]
         n0, n1, n2 = enu[3, r], enu[4, r], enu[5, r]
@@ -143,30 +143,33 @@ def _directions(px, py, pz, rx, enu, unit, bins):  # type: ignore[no-untyped-def
         ux, uy, uz = dx * inv, dy * inv, dz * inv
         unit[0, r], unit[1, r], unit[2, r] = ux, uy, uz
         unit[3, r] = u0 * ux + u1 * uy + u2 * uz
-        east = e0 * ux + e1 * uy + e2 * uz
-        north = n0 * ux + n1 * uy + n2 * uz
-        bins[r] = azimuth_bin_of(east, north, bin_base, bin_edge)
+        east_north[0, r] = e0 * ux + e1 * uy + e2 * uz
+        east_north[1, r] = n0 * ux + n1 * uy + n2 * uz
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
-def _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos):  # type: ignore[no-untyped-def]
-    """Pass 2, scalar (it gathers from the skyline): replace each sine by the weight.
+def _weights(unit, east_north, sky_by_bin, sin_mask, psi_los, psi_nlos):  # type: ignore[no-untyped-def]
+    """Pass 2, scalar (it branches and gathers from the skyline): replace each sine by the
+    weight.
 
     LOS above the skyline at the azimuth bin, weight 0 below the mask (adding 0 leaves every
     sum as it would be without that HAPS).
     """
+    bin_base, bin_edge = _BIN_BASE, _BIN_EDGE
     for r in range(unit.shape[1]):
+        k = azimuth_bin_of(east_north[0, r], east_north[1, r], bin_base, bin_edge)
         sin_el = unit[3, r]
-        w = psi_los if sin_el > sky_by_bin[bins[r], r] else psi_nlos
+        w = psi_los if sin_el > sky_by_bin[k, r] else psi_nlos
         unit[3, r] = 0.0 if sin_el < sin_mask else w
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
-def haps_weights(px, py, pz, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, unit, bins):  # type: ignore[no-untyped-def]
+def haps_weights(px, py, pz, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, unit, east_north):  # type: ignore[no-untyped-def]
     """Passes 1 and 2 for one HAPS at ``(px, py, pz)``: ``unit`` (4, R) receives the unit
-    vectors from every receiver and the information weight (0 where unavailable)."""
-    _directions(px, py, pz, rx, enu, unit, bins)
-    _weights(unit, bins, sky_by_bin, sin_mask, psi_los, psi_nlos)
+    vectors from every receiver and the information weight (0 where unavailable);
+    ``east_north`` (2, R) is scratch."""
+    _directions(px, py, pz, rx, enu, unit, east_north)
+    _weights(unit, east_north, sky_by_bin, sin_mask, psi_los, psi_nlos)
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH, error_model="numpy")
@@ -196,11 +199,11 @@ def haps_terms(pos, count, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out
     them per receiver in registers.
     """
     unit = np.empty((4, rx.shape[1]))
-    bins = np.empty(rx.shape[1], np.int64)
+    east_north = np.empty((2, rx.shape[1]))
     out[:] = 0.0
     for h in range(count):
         haps_weights(pos[h, 0], pos[h, 1], pos[h, 2], rx, enu, sky_by_bin, sin_mask,
-                     psi_los, psi_nlos, unit, bins)  # fmt: skip
+                     psi_los, psi_nlos, unit, east_north)  # fmt: skip
         _accumulate(unit, out)
 
 

@@ -190,6 +190,11 @@ class Solver:
         """The current Pareto set (X, counts, F, CV)."""
         raise NotImplementedError
 
+    def step_notes(self) -> dict[str, Any]:
+        """Figures of the step just completed that only this solver has, recorded in its
+        history entry beside the common ones (none by default)."""
+        return {}
+
     def population(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """The whole current population (X, counts, F, CV), copies; the Pareto set for a
         solver without one."""

@@ -7,7 +7,15 @@ the conical grid of :class:`hapsmodel.grid.CandidateGrid` (by default the method
 azimuth x 0.1 deg elevation from the mask to 89.9 deg x 1 km altitude steps over the band,
 14.4 M candidates), keeps the best (the lowest grid index among equal values) and goes on up
 to the problem's largest HAPS count. Candidates are evaluated by rank-one updates of each
-receiver-snapshot's inverse FIM (:mod:`hapsmodel.rank_one`), in chunks of the grid. With user
+receiver-snapshot's inverse FIM (:mod:`hapsmodel.rank_one`), in chunks of the grid.
+
+Precision (``precision="mixed"``, the default): each chunk is screened with float32 updates
+(relative error of a mean about 1e-7), then every allowed candidate whose screened value is
+within :data:`SCREEN_MARGIN` (relative) of the chunk's best screened value is evaluated again in
+float64, and the step keeps the best float64 value. The exact float64 argmin is among them as
+long as screening errors stay below half the margin; the chunk checks this on every candidate
+it re-evaluates and, where one error exceeds :data:`SCREEN_CHECK`, evaluates the whole chunk in
+float64 instead. ``precision="float64"`` evaluates every candidate in float64. With user
 constraints a candidate counts only if the configuration it completes (the HAPS chosen so far
 plus it) satisfies every constraint. The nested configurations of counts ``n_min`` .. k are
 the solver's Pareto set after step k.
@@ -35,7 +43,14 @@ from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_num
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import HapsSearchProblem
 
-__all__ = ["Greedy", "GreedyOptions", "allowed"]
+__all__ = ["SCREEN_CHECK", "SCREEN_MARGIN", "Greedy", "GreedyOptions", "allowed"]
+
+SCREEN_MARGIN = 2e-5
+"""Relative margin above a chunk's best screened value within which candidates are evaluated
+again in float64 (about 140x the largest screening error measured on Wall Street, 1.4e-7)."""
+SCREEN_CHECK = SCREEN_MARGIN / 8
+"""A re-evaluated candidate whose screening error exceeds this sends its chunk to float64."""
+PRECISIONS = ("mixed", "float64")
 
 
 @dataclass(frozen=True)
@@ -60,6 +75,10 @@ class GreedyOptions(SolverOptions):
         may miss the exhaustive choice (see docs/solvers.md for the measured agreement).
     refine_top : int
         Coarse candidates whose neighbourhoods are refined.
+    precision : str
+        ``"mixed"`` (float32 screening, float64 near the best; see the module notes) or
+        ``"float64"`` (every candidate in float64, about 1.5x slower). The exhaustive scan's;
+        coarse-to-fine evaluates in float64.
     """
 
     az_step_deg: float = 0.1
@@ -68,6 +87,7 @@ class GreedyOptions(SolverOptions):
     chunk_size: int = DEFAULT_CHUNK_SIZE
     refine: int = 1
     refine_top: int = 16
+    precision: str = "mixed"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -79,6 +99,10 @@ class GreedyOptions(SolverOptions):
         whole_number("chunk_size", self.chunk_size, 1)
         whole_number("refine", self.refine, 1)
         whole_number("refine_top", self.refine_top, 1)
+        if self.precision not in PRECISIONS:
+            raise InvalidInputError(
+                f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
+            )
 
 
 @register
@@ -90,7 +114,7 @@ class Greedy(Solver):
     population_based = False
     accepts_warm_start = False
     handles_user_constraints = True
-    STATE = ("chosen", "best_peb_m", "X", "counts", "F", "CV", "partial")
+    STATE = ("chosen", "best_peb_m", "X", "counts", "F", "CV", "partial", "screening")
     INT_STATE = ("chosen", "counts")
 
     @property
@@ -143,6 +167,7 @@ class Greedy(Solver):
         self.counts = np.zeros(0, np.int64)
         self.F, self.CV = np.zeros((0, self.problem.n_obj)), np.zeros(0)
         self.partial = _fresh_step()
+        self.screening = np.zeros((0, 3))
         self.timings.setdefault("candidates_s", 0.0)
         if self.haps_allowed is not None and not self.haps_allowed.any():
             raise InvalidInputError(
@@ -154,13 +179,14 @@ class Greedy(Solver):
     def step(self) -> None:
         """Add the best candidate to the HAPS chosen so far; a step asked to stop between
         chunks returns early with its progress in ``partial`` (next flat index, best value,
-        best index) and continues from there."""
+        best index, then the screening figures of :meth:`step_notes` so far) and continues
+        from there."""
         t0 = time.perf_counter()
         finished = self._scan()
         self.timings["candidates_s"] += time.perf_counter() - t0
         if not finished:
             return
-        _, value, index = self.partial
+        value, index = self.partial[1], self.partial[2]
         if index < 0:
             raise InvalidInputError(
                 f"no candidate of the grid can be added to the {len(self.chosen)} HAPS chosen "
@@ -169,6 +195,7 @@ class Greedy(Solver):
             )
         self.chosen = np.append(self.chosen, int(index))
         self.best_peb_m = np.append(self.best_peb_m, value)
+        self.screening = np.vstack([self.screening, self.partial[3:]])
         self.partial = _fresh_step()
         self._set_front()
         self.generation += 1
@@ -183,13 +210,17 @@ class Greedy(Solver):
         if opts.refine > 1:
             self._coarse_to_fine(evaluate, opts)
             return True
-        executor = self.hooks.executor
+        executor, screen = self.hooks.executor, opts.precision == "mixed"
         starts = range(int(self.partial[0]), len(self.grid), opts.chunk_size)
-        shared = executor.scatter((self.grid, opts.chunk_size, evaluate.kernel_inputs()))
-        with closing(executor.map(_chunk_means, starts, shared)) as chunks:
+        inputs = (self.grid, opts.chunk_size, evaluate.kernel_inputs(), screen)
+        with closing(executor.map(_chunk_means, starts, executor.scatter(inputs))) as chunks:
             for start, means in zip(starts, chunks, strict=True):
                 values = evaluate.restricted(self.grid, start, means)
                 self.n_evaluations += len(values)
+                if screen:
+                    values, notes = evaluate.refined(self.grid, start, values)
+                    self.n_evaluations += int(notes[0])
+                    self.partial[3:] = _add_notes(self.partial[3:], notes)
                 self.partial = _better(self.partial, values, start)
                 self.hooks.progress(self.generation + self.partial[0] / len(self.grid))
                 if self.partial[0] < len(self.grid):
@@ -197,6 +228,18 @@ class Greedy(Solver):
                         return False
                     self.hooks.save()
         return True
+
+    def step_notes(self) -> dict[str, float | int]:
+        """The last step's screening: candidates evaluated again in float64, the largest
+        relative screening error among them, and chunks evaluated wholly in float64 (none
+        when nothing is screened: ``precision="float64"`` or coarse-to-fine)."""
+        opts = self.options
+        assert isinstance(opts, GreedyOptions)
+        if not len(self.screening) or opts.precision != "mixed" or opts.refine > 1:
+            return {}
+        again, error, chunks = self.screening[-1]
+        return {"float64_reevaluated": int(again), "screen_error_max": float(error),
+                "float64_chunks": int(chunks)}  # fmt: skip
 
     def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """The nested configurations chosen so far (counts n_min .. k)."""
@@ -221,8 +264,8 @@ class Greedy(Solver):
             )
         )
         best = _better(_fresh_step(), self._values(evaluate, fine, opts.chunk_size), 0)
-        index = int(fine[int(best[2])]) if best[2] >= 0 else -1
-        self.partial = np.array([float(len(self.grid)), best[1], float(index)])
+        best[0], best[2] = len(self.grid), fine[int(best[2])] if best[2] >= 0 else -1
+        self.partial = best
 
     def _values(self, evaluate: _CandidateValues, indices: NDArray, chunk_size: int) -> NDArray:
         """Values of the candidates at flat ``indices``, in chunks."""
@@ -246,8 +289,14 @@ class Greedy(Solver):
 
 
 def _fresh_step() -> NDArray[np.float64]:
-    """``partial`` at the start of a step: next flat index 0, no best yet."""
-    return np.array([0.0, np.inf, -1.0])
+    """``partial`` at the start of a step: next flat index 0, no best yet, no screening
+    figures yet."""
+    return np.array([0.0, np.inf, -1.0, 0.0, 0.0, 0.0])
+
+
+def _add_notes(notes: NDArray, more: NDArray) -> NDArray[np.float64]:
+    """Screening figures (re-evaluated, largest error, float64 chunks) of two runs of chunks."""
+    return np.array([notes[0] + more[0], max(notes[1], more[1]), notes[2] + more[2]])
 
 
 def _better(partial: NDArray, values: NDArray, start: int) -> NDArray[np.float64]:
@@ -297,6 +346,31 @@ class _CandidateValues:
         kinds = {c.kind for c in self.problem.constraints.user_constraints}
         positions = grid.position(indices) if kinds - {"haps"} else None
         return self._masked(indices, positions, means)
+
+    def refined(
+        self, grid: CandidateGrid, start: int, screened: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Float64 values of the chunk's candidates within :data:`SCREEN_MARGIN` of its best
+        screened (allowed) value, NaN elsewhere - or of every allowed candidate when a
+        screening error exceeds :data:`SCREEN_CHECK` - and the screening figures
+        (re-evaluated, largest relative error, 1 if the whole chunk went to float64)."""
+        finite = np.isfinite(screened)
+        if not finite.any():
+            return screened, np.zeros(3)
+        near = np.flatnonzero(finite & (screened <= screened[finite].min() * (1 + SCREEN_MARGIN)))
+        exact = self._float64(grid, start + near)
+        error = float(np.max(np.abs(screened[near] / exact - 1.0)))
+        if error > SCREEN_CHECK:
+            values = self._float64(grid, start + np.arange(len(screened)))
+            values[np.isnan(screened)] = np.nan
+            return values, np.array([len(screened), error, 1.0])
+        values = np.full(len(screened), np.nan)
+        values[near] = exact
+        return values, np.array([len(near), error, 0.0])
+
+    def _float64(self, grid: CandidateGrid, indices: NDArray[np.int64]) -> NDArray[np.float64]:
+        receivers = self.problem.receivers
+        return candidate_means(self.current, receivers, grid.position(indices), *self.weights)
 
     def _masked(
         self, indices: NDArray[np.int64], candidates_m: NDArray | None, values: NDArray
@@ -352,10 +426,11 @@ def _flat(shape: tuple[int, int, int], i_az: NDArray, i_el: NDArray) -> NDArray[
 
 
 def _chunk_means(
-    start: int, shared: tuple[CandidateGrid, int, tuple[CurrentFim, ReceiverSet, tuple]]
+    start: int, shared: tuple[CandidateGrid, int, tuple[CurrentFim, ReceiverSet, tuple], bool]
 ) -> NDArray[np.float64]:
-    """The average PEB of every candidate of the grid chunk starting at flat index ``start``
-    (a task of the executor: the grid, chunk size and kernel inputs are scattered once)."""
-    grid, chunk_size, (current, receivers, weights) = shared
+    """The average PEB of every candidate of the grid chunk starting at flat index ``start``,
+    screened or float64 (a task of the executor: the grid, chunk size, kernel inputs and
+    precision are scattered once)."""
+    grid, chunk_size, (current, receivers, weights), screen = shared
     chunk = next(grid.chunks(chunk_size, workers=1, start=start))
-    return candidate_means(current, receivers, chunk.ecef_m, *weights)
+    return candidate_means(current, receivers, chunk.ecef_m, *weights, screen=screen)

@@ -216,6 +216,7 @@ def history_entry(solver: Solver, elapsed_s: float) -> dict[str, Any]:
         sel = feasible & (counts == n)
         best[n] = float(F[sel, 0].min()) if sel.any() else float("nan")
     entry["best_by_count"] = best
+    entry.update(solver.step_notes())
     elite = solver.problem.elite(F, counts, CV)
     if elite is not None:
         entry.update(

@@ -71,6 +71,44 @@ def test_singular_receiver_snapshots_use_the_closed_form(demo) -> None:
     assert finite.any()
 
 
+def test_screened_values_are_within_float32_error_and_keep_the_singular_cells(demo) -> None:
+    prob = hm.PlacementProblem(demo)
+    _, positions = _grid(prob)
+    chosen = prob.haps_at(np.array([0.0, 120.0, 240.0]), np.full(3, 70.0), np.full(3, 20e3))
+    half_blind = prob._sat.terms.copy()
+    half_blind[:, :, : prob.receivers.n // 2] = 0.0  # these see only the HAPS: singular cells
+    for satellites in (prob._sat.terms, half_blind):
+        current = CurrentFim.with_haps(satellites, prob.receivers, chosen, *_weights(prob))
+        exact = candidate_means(current, prob.receivers, positions, *_weights(prob))
+        screened = candidate_means(current, prob.receivers, positions, *_weights(prob), screen=True)
+        np.testing.assert_array_equal(np.isinf(screened), np.isinf(exact))
+        finite = np.isfinite(exact)
+        error = np.abs(screened[finite] / exact[finite] - 1.0)
+        assert error.max() < greedy.SCREEN_CHECK / 4
+        assert error.max() > 0.0  # it is float32 arithmetic, not the float64 kernel
+    assert len(current.singular) and (~finite).any() and finite.any()
+
+
+def test_mixed_precision_chooses_as_float64_and_falls_back_when_errors_are_large(
+    demo, monkeypatch
+) -> None:
+    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    reference = hm.solve(prob, "greedy", precision="float64", **COARSE)
+    mixed = hm.solve(prob, "greedy", chunk_size=50, **COARSE)
+    np.testing.assert_array_equal(mixed.F, reference.F)  # the float64 values of the same choices
+    np.testing.assert_array_equal(mixed.X, reference.X)
+    notes = [(h["float64_reevaluated"], h["screen_error_max"], h["float64_chunks"])
+             for h in mixed.history]  # fmt: skip
+    assert all(0 < again < 50 and 0.0 < error < greedy.SCREEN_CHECK and chunks == 0
+               for again, error, chunks in notes)  # fmt: skip
+    assert "float64_reevaluated" not in reference.history[-1]
+    monkeypatch.setattr(greedy, "SCREEN_CHECK", 0.0)  # every chunk's check fails
+    fallback = hm.solve(prob, "greedy", chunk_size=50, **COARSE)
+    np.testing.assert_array_equal(fallback.F, reference.F)
+    n_chunks = -(-len(_grid(prob)[0]) // 50)
+    assert [h["float64_chunks"] for h in fallback.history] == [n_chunks] * 4
+
+
 def test_greedy_picks_the_argmin_and_returns_nested_configurations(demo) -> None:
     prob = hm.PlacementProblem(demo, n_haps=(1, 4))
     grid, positions = _grid(prob)
@@ -95,7 +133,7 @@ def test_ties_go_to_the_lowest_grid_index_across_chunks(demo, monkeypatch) -> No
     grid, _ = _grid(prob)
     tie = len(grid) - 7  # two equal minima: the lower index wins, in whichever chunk
 
-    def values(current, receivers, ecef, *weights):
+    def values(current, receivers, ecef, *weights, screen=False):
         start = int(np.flatnonzero(np.all(grid.position(np.arange(len(grid)))[:, None] ==
                                           ecef[0], axis=-1))[0])  # fmt: skip
         index = start + np.arange(len(ecef))
@@ -127,7 +165,9 @@ def test_user_constraints_restrict_every_choice(demo) -> None:
 
 
 def test_bad_grid_options_and_problems_are_refused(demo) -> None:
-    for bad in ({"az_step_deg": 0.0}, {"el_step_deg": -1.0}, {"chunk_size": 0}):
+    bad_options = ({"az_step_deg": 0.0}, {"el_step_deg": -1.0}, {"chunk_size": 0},
+                   {"precision": "float16"})  # fmt: skip
+    for bad in bad_options:
         with pytest.raises(InvalidInputError):
             make_options("greedy", **bad)
     zdt = ContinuousProblem(lambda x: np.column_stack([x[:, 0], 1 - x[:, 0]]), [0.0], [1.0])

@@ -44,14 +44,23 @@ __all__ = ["solve"]
 _DEFAULT_CHECKPOINT_EVERY = 10
 
 
+def _as_given(value: Any) -> Any:
+    return value
+
+
+def _km_to_m(value: float) -> float:
+    return 1000.0 * value
+
+
 _GRID_FLAGS = (
-    ("grid_az_deg", "az_step_deg", 1.0),
-    ("grid_el_deg", "el_step_deg", 1.0),
-    ("grid_alt_km", "alt_step_m", 1000.0),
-    ("grid_chunk", "chunk_size", 1),
-    ("grid_refine", "refine", 1),
+    ("grid_az_deg", "az_step_deg", _as_given),
+    ("grid_el_deg", "el_step_deg", _as_given),
+    ("grid_alt_km", "alt_step_m", _km_to_m),
+    ("grid_chunk", "chunk_size", _as_given),
+    ("grid_refine", "refine", _as_given),
+    ("grid_precision", "precision", _as_given),
 )
-"""Greedy's command-line grid options: flag, solver option, and the factor between them."""
+"""Greedy's command-line grid options: flag, solver option, and the flag-to-option unit."""
 
 
 @dataclass
@@ -75,8 +84,8 @@ def _plan_new(
     common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
     common.update(
         {
-            option: scale * given[flag]
-            for flag, option, scale in _GRID_FLAGS
+            option: unit(given[flag])
+            for flag, option, unit in _GRID_FLAGS
             if given[flag] is not None
         }
     )
@@ -113,9 +122,9 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
     for key, flag in (("pop_size", "--pop-size"), ("seed", "--seed")):
         if given[key] is not None and given[key] != first.get(key):
             raise _conflict(flag, given[key], first.get(key))
-    for key, option, scale in _GRID_FLAGS:
+    for key, option, unit in _GRID_FLAGS:
         values = {r.options.get(option) for r in recorded.results.values()} - {None}
-        if given[key] is not None and {scale * given[key]} != values:
+        if given[key] is not None and {unit(given[key])} != values:
             raise _conflict(f"--{key.replace('_', '-')}", given[key], sorted(values) or "unset")
     settings = recorded.problem
     for key, flag in (("n_min", "--n-min"), ("n_max", "--n-max"), ("threshold_m", "--threshold-m")):
@@ -301,6 +310,11 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     type=int,
     metavar="F",
     help="Greedy coarse-to-fine: a grid F times coarser, then the best neighbourhoods (1).",
+)
+@click.option(
+    "--grid-precision",
+    type=click.Choice(["mixed", "float64"]),
+    help="Greedy: float32 screening, float64 near the best (mixed, default), or all float64.",
 )
 @click.option(
     "--threshold-m",
