@@ -104,6 +104,15 @@ class ReceiverSet:
         """Number of receivers R."""
         return self.ecef_m.shape[1]
 
+    def subset(self, indices: NDArray[np.int64] | slice) -> ReceiverSet:
+        """The receivers at ``indices`` (an index array or a slice), as contiguous arrays."""
+        return ReceiverSet(
+            np.ascontiguousarray(self.ecef_m[:, indices]),
+            np.ascontiguousarray(self.enu_rows[:, indices]),
+            np.ascontiguousarray(self.sin_skyline[indices]),
+            np.ascontiguousarray(self.skyline_el_deg[indices]),
+        )
+
 
 @numba.njit(inline="always", fastmath=_FASTMATH)
 def azimuth_bin_of(east: float, north: float, base: NDArray, edge: NDArray) -> int:

@@ -22,105 +22,22 @@ from hapsmodel import geodesy
 from hapsmodel.chart import Chart
 from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.executor import Executor
 from hapsmodel.objective import (
     ReceiverSet,
     population_objective,
     population_objective_reference,
 )
 from hapsmodel.peb import SatelliteFim
+from hapsmodel.population import Elite, Evaluation, Population, as_configurations
 from hapsmodel.projection import project_configuration
 from hapsmodel.ranging import ErrorPreset, preset
+from hapsmodel.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.region import Region
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim
 
 __all__ = ["Elite", "Evaluation", "PlacementProblem", "Population"]
-
-
-@dataclass(frozen=True)
-class Population:
-    """A population of configurations with different HAPS counts, padded to a common width.
-
-    Attributes
-    ----------
-    positions_ecef_m : ndarray (P, H, 3)
-        HAPS positions; rows past ``counts[p]`` are NaN.
-    counts : ndarray (P,) int
-    """
-
-    positions_ecef_m: NDArray[np.float64]
-    counts: NDArray[np.int64]
-
-    @classmethod
-    def from_configurations(
-        cls, configurations: Sequence[ArrayLike], width: int | None = None
-    ) -> Population:
-        """Pad a list of (n_i, 3) ECEF arrays (n_i may be 0 for satellites only).
-
-        Raises
-        ------
-        InvalidInputError
-            If an array does not hold rows of 3 coordinates.
-        """
-        arrays = [_configuration(c) for c in configurations]
-        counts = np.array([len(a) for a in arrays], dtype=np.int64)
-        h = max(int(counts.max(initial=0)), width or 0, 1)
-        pos = np.full((len(arrays), h, 3), np.nan)
-        for i, a in enumerate(arrays):
-            pos[i, : len(a)] = a
-        return cls(pos, counts)
-
-    def __len__(self) -> int:
-        return int(self.counts.size)
-
-    def configuration(self, index: int) -> NDArray[np.float64]:
-        """The (n, 3) ECEF positions of one individual."""
-        return self.positions_ecef_m[index, : self.counts[index]]
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Objectives and constraint amounts of a population.
-
-    Attributes
-    ----------
-    avg_peb_m : ndarray (P,)
-        Average 3D PEB over ROI receivers and snapshots (+inf if any FIM is singular).
-    n_haps : ndarray (P,) int
-    violations : dict of name -> ndarray (P,)
-        Violation amount of each named constraint, in its own units (0 when satisfied).
-    total_violation : ndarray (P,)
-        Sum of the amounts (the constrained-domination measure).
-    feasible : ndarray (P,) bool
-    """
-
-    avg_peb_m: NDArray[np.float64]
-    n_haps: NDArray[np.int64]
-    violations: dict[str, NDArray[np.float64]]
-    total_violation: NDArray[np.float64]
-    feasible: NDArray[np.bool_]
-
-    @property
-    def objectives(self) -> NDArray[np.float64]:
-        """(P, 2): average PEB and HAPS count, both minimized."""
-        return np.column_stack([self.avg_peb_m, self.n_haps.astype(float)])
-
-
-@dataclass(frozen=True)
-class Elite:
-    """The configuration the decision rule picks.
-
-    ``meets_threshold`` is True only for a feasible configuration whose average PEB is at
-    most the threshold. When no feasible candidate reaches it, the elite is the lowest-PEB
-    feasible one, flagged; when no candidate is feasible at all, it is the lowest-PEB one of
-    all, with ``feasible`` False (and never meeting the threshold).
-    """
-
-    index: int
-    n_haps: int
-    avg_peb_m: float
-    meets_threshold: bool
-    feasible: bool = True
 
 
 @dataclass
@@ -149,6 +66,7 @@ class PlacementProblem:
     snapshots: str | Sequence[int] = "worst"
     threshold_m: float | None = None
     constraints: ConstraintSet = field(init=False)
+    _shards: ReceiverShards | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, Scenario):
@@ -288,7 +206,7 @@ class PlacementProblem:
         of configurations (a list is always read as a list of configurations).
         """
         if not isinstance(population, Population):
-            population = _as_configurations(population)
+            population = as_configurations(population)
         lo = 0 if allow_empty else self.n_haps[0]
         bad = (population.counts < lo) | (population.counts > self.n_haps[1])
         if bad.any():
@@ -331,8 +249,25 @@ class PlacementProblem:
         """Average 3D PEB (metres) of each configuration over ROI receivers and snapshots."""
         return self._avg_peb(self.as_population(population, allow_empty=True), per_receiver)
 
+    def distribute(
+        self, executor: Executor | None, shard_receivers: int = DEFAULT_SHARD_RECEIVERS
+    ) -> None:
+        """Evaluate the average PEB with the ROI receivers in shards of ``shard_receivers``
+        on ``executor`` (see :mod:`hapsmodel.receiver_shards`); None: in one kernel call
+        again. Per-receiver values and GDOP stay in one call."""
+        if executor is None:
+            self._shards = None
+            return
+        psi = self.errors.information_weights()
+        mask = self.elevation_mask_deg
+        self._shards = ReceiverShards(
+            self._sat, self.receivers, psi.haps_los, psi.haps_nlos, mask, executor, shard_receivers
+        )
+
     def _avg_peb(self, pop: Population, per_receiver: bool = False) -> Any:
         """:meth:`avg_peb` of a population :meth:`as_population` has checked."""
+        if self._shards is not None and not per_receiver:
+            return self._shards.avg_peb(pop.positions_ecef_m, pop.counts)
         psi = self.errors.information_weights()
         return population_objective(
             self._sat,
@@ -468,32 +403,3 @@ def _threshold(value: Any) -> float:
     if not (np.isfinite(tau) and tau > 0):
         raise InvalidInputError(f"threshold_m must be a positive number of metres, got {value}")
     return tau
-
-
-def _configuration(configuration: ArrayLike) -> NDArray[np.float64]:
-    """One configuration as (n, 3) ECEF metres; an empty one as (0, 3)."""
-    array = np.asarray(configuration, float)
-    if array.size == 0:
-        return np.zeros((0, 3))
-    if array.ndim > 2 or array.shape[-1] != 3:
-        raise InvalidInputError(
-            f"a configuration must be an (n, 3) array of ECEF metres, got shape {array.shape}"
-        )
-    return array.reshape(-1, 3)
-
-
-def _as_configurations(population: Any) -> Population:
-    """A population from one (n, 3) array or a sequence of them, or a clear error."""
-    if isinstance(population, str | bytes) or not hasattr(population, "__len__"):
-        raise InvalidInputError(
-            "configurations must be an (n, 3) array of ECEF metres or a list of them, got "
-            f"{type(population).__name__}"
-        )
-    single = isinstance(population, np.ndarray) and population.ndim == 2
-    try:
-        return Population.from_configurations([population] if single else list(population))
-    except (TypeError, ValueError):
-        raise InvalidInputError(
-            "configurations must be (n, 3) arrays of ECEF metres (one row per HAPS); got "
-            f"something else ({type(population).__name__})"
-        ) from None

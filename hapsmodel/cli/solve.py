@@ -34,7 +34,7 @@ from hapsmodel.problem import PlacementProblem
 from hapsmodel.ranging import preset
 from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
 from hapsmodel.scenario import Scenario
-from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run
+from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run, solver_info
 from hapsmodel.solvers.base import whole_number
 from hapsmodel.solvers.run import check_resumable, solver_options
 from hapsmodel.summaries import format_result_summary, result_summary
@@ -75,6 +75,8 @@ class _Plan:
     checkpoint_every: int
     resume: Checkpoint | None = None
     checkpoint_every_s: float = 60.0
+    shard_receivers: int | None = None
+    warm_start: str | None = None
 
 
 def _plan_new(
@@ -210,7 +212,11 @@ def _elite_text(entry: dict[str, Any], threshold_m: float) -> str:
 
 def _execute(plan: _Plan, executor: Executor) -> dict[str, Any]:
     """Run the plan with a progress bar per solver, checkpoints and the Ctrl-C handler;
-    independent work of the solvers (greedy's candidate chunks) on ``executor``."""
+    independent work of the solvers (greedy's candidate chunks, receiver shards of the
+    objective) on ``executor``."""
+    if plan.shard_receivers is not None:
+        plan.problem.distribute(executor, plan.shard_receivers)
+    warm_start = _warm_start(plan)
     threshold_m = float(plan.problem.threshold_m)
     columns = (
         TextColumn("{task.description:<10}"),
@@ -270,10 +276,41 @@ def _execute(plan: _Plan, executor: Executor) -> dict[str, Any]:
                 checkpoint_every_s=plan.checkpoint_every_s,
                 resume=plan.resume,
                 executor=executor,
+                warm_start=warm_start,
             )
     finally:
         if bar.live.is_started:
             bar.stop()
+
+
+def _warm_start(plan: _Plan) -> Any:
+    """The configurations that seed a new run's first population: the SDP relaxation's,
+    solved here first (``--warm-start sdp``), or None."""
+    if plan.warm_start is None:
+        return None
+    click.echo("warm start: solving the SDP relaxation for every count ...", err=True)
+    result = run(plan.problem, ["sdp"], {"sdp": {}})["sdp"]
+    peb = ", ".join(f"{c.count}: {c.avg_peb_m:.2f} m" for c in result.pareto)
+    click.echo(f"warm start: sdp configurations (average PEB) {peb}", err=True)
+    return result
+
+
+def _check_warm_start(plan: _Plan, warm_start: str | None) -> None:
+    """``--warm-start`` only on a new run whose solvers all take one."""
+    if warm_start is None:
+        return
+    if plan.resume is not None:
+        raise InvalidInputError(
+            "--warm-start seeds the first population of a new run; a resumed run already has "
+            "one: drop --warm-start"
+        )
+    refusing = [n for n in plan.names if not solver_info(n).accepts_warm_start]
+    if refusing:
+        raise InvalidInputError(
+            f"solver(s) {', '.join(refusing)} take no warm start; drop --warm-start or those "
+            "--solver options"
+        )
+    plan.warm_start = warm_start
 
 
 def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
@@ -310,6 +347,17 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     type=int,
     metavar="F",
     help="Greedy coarse-to-fine: a grid F times coarser, then the best neighbourhoods (1).",
+)
+@click.option(
+    "--warm-start",
+    type=click.Choice(["sdp"]),
+    help="Seed the first population with the SDP relaxation's configurations (new runs).",
+)
+@click.option(
+    "--shard-receivers",
+    type=int,
+    metavar="N",
+    help="Evaluate the objective in shards of N ROI receivers on the workers (city-scale ROIs).",
 )
 @click.option(
     "--grid-precision",
@@ -375,6 +423,10 @@ def solve(
             )
             click.echo(format_result_summary(result_summary(read_results(resume))))
             return
+    if given["shard_receivers"] is not None:
+        whole_number("--shard-receivers", given["shard_receivers"], 1)
+        plan.shard_receivers = given["shard_receivers"]
+    _check_warm_start(plan, given["warm_start"])
     inputs = [] if resume is None else [Path(resume)]
     workers, scheduler = given["workers"], given["scheduler"]
     with (

@@ -1,0 +1,135 @@
+"""Populations of HAPS configurations and what evaluating them gives.
+
+:class:`Population` pads configurations of different HAPS counts to one array,
+:class:`Evaluation` holds a population's objectives and constraint amounts, :class:`Elite` the
+configuration the decision rule picks; :func:`as_configurations` turns what a user passes
+(one (n, 3) array or a list of them) into a population, or a clear error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hapsmodel.exceptions import InvalidInputError
+
+__all__ = ["Elite", "Evaluation", "Population", "as_configurations"]
+
+
+@dataclass(frozen=True)
+class Population:
+    """A population of configurations with different HAPS counts, padded to a common width.
+
+    Attributes
+    ----------
+    positions_ecef_m : ndarray (P, H, 3)
+        HAPS positions; rows past ``counts[p]`` are NaN.
+    counts : ndarray (P,) int
+    """
+
+    positions_ecef_m: NDArray[np.float64]
+    counts: NDArray[np.int64]
+
+    @classmethod
+    def from_configurations(
+        cls, configurations: Sequence[ArrayLike], width: int | None = None
+    ) -> Population:
+        """Pad a list of (n_i, 3) ECEF arrays (n_i may be 0 for satellites only).
+
+        Raises
+        ------
+        InvalidInputError
+            If an array does not hold rows of 3 coordinates.
+        """
+        arrays = [_configuration(c) for c in configurations]
+        counts = np.array([len(a) for a in arrays], dtype=np.int64)
+        h = max(int(counts.max(initial=0)), width or 0, 1)
+        pos = np.full((len(arrays), h, 3), np.nan)
+        for i, a in enumerate(arrays):
+            pos[i, : len(a)] = a
+        return cls(pos, counts)
+
+    def __len__(self) -> int:
+        return int(self.counts.size)
+
+    def configuration(self, index: int) -> NDArray[np.float64]:
+        """The (n, 3) ECEF positions of one individual."""
+        return self.positions_ecef_m[index, : self.counts[index]]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Objectives and constraint amounts of a population.
+
+    Attributes
+    ----------
+    avg_peb_m : ndarray (P,)
+        Average 3D PEB over ROI receivers and snapshots (+inf if any FIM is singular).
+    n_haps : ndarray (P,) int
+    violations : dict of name -> ndarray (P,)
+        Violation amount of each named constraint, in its own units (0 when satisfied).
+    total_violation : ndarray (P,)
+        Sum of the amounts (the constrained-domination measure).
+    feasible : ndarray (P,) bool
+    """
+
+    avg_peb_m: NDArray[np.float64]
+    n_haps: NDArray[np.int64]
+    violations: dict[str, NDArray[np.float64]]
+    total_violation: NDArray[np.float64]
+    feasible: NDArray[np.bool_]
+
+    @property
+    def objectives(self) -> NDArray[np.float64]:
+        """(P, 2): average PEB and HAPS count, both minimized."""
+        return np.column_stack([self.avg_peb_m, self.n_haps.astype(float)])
+
+
+@dataclass(frozen=True)
+class Elite:
+    """The configuration the decision rule picks.
+
+    ``meets_threshold`` is True only for a feasible configuration whose average PEB is at
+    most the threshold. When no feasible candidate reaches it, the elite is the lowest-PEB
+    feasible one, flagged; when no candidate is feasible at all, it is the lowest-PEB one of
+    all, with ``feasible`` False (and never meeting the threshold).
+    """
+
+    index: int
+    n_haps: int
+    avg_peb_m: float
+    meets_threshold: bool
+    feasible: bool = True
+
+
+def _configuration(configuration: ArrayLike) -> NDArray[np.float64]:
+    """One configuration as (n, 3) ECEF metres; an empty one as (0, 3)."""
+    array = np.asarray(configuration, float)
+    if array.size == 0:
+        return np.zeros((0, 3))
+    if array.ndim > 2 or array.shape[-1] != 3:
+        raise InvalidInputError(
+            f"a configuration must be an (n, 3) array of ECEF metres, got shape {array.shape}"
+        )
+    return array.reshape(-1, 3)
+
+
+def as_configurations(population: Any) -> Population:
+    """A population from one (n, 3) array or a sequence of them, or a clear error."""
+    if isinstance(population, str | bytes) or not hasattr(population, "__len__"):
+        raise InvalidInputError(
+            "configurations must be an (n, 3) array of ECEF metres or a list of them, got "
+            f"{type(population).__name__}"
+        )
+    single = isinstance(population, np.ndarray) and population.ndim == 2
+    try:
+        return Population.from_configurations([population] if single else list(population))
+    except (TypeError, ValueError):
+        raise InvalidInputError(
+            "configurations must be (n, 3) arrays of ECEF metres (one row per HAPS); got "
+            f"something else ({type(population).__name__})"
+        ) from None

@@ -1,0 +1,136 @@
+"""The average PEB of a population with the ROI receivers split into shards on an executor.
+
+For city-scale regions of interest (tens of thousands of receivers and more) one objective
+call is split by receiver: the receivers are cut into consecutive shards of a fixed size
+(:data:`DEFAULT_SHARD_RECEIVERS` unless given), every shard's satellite FIM terms and receiver
+geometry are scattered to the workers once, and each task returns, for the whole population,
+the sum of the PEB over its shard's receiver-snapshots. The sums are added in shard order and
+divided by the number of receiver-snapshots, so the result depends on the shard size but not
+on the backend or the worker count (tested bit for bit). It differs from the one-call kernel
+of :func:`hapsmodel.objective.population_objective` only by the order of the additions (last
+bits, about 1e-15 relative).
+
+Each worker holds every shard once it has run one task (about 800 bytes per receiver with 10
+snapshots), and each task receives only the population's positions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.executor import Executor, Shared
+from hapsmodel.objective import ReceiverSet, population_objective
+from hapsmodel.peb import SatelliteFim
+
+__all__ = ["DEFAULT_SHARD_RECEIVERS", "ReceiverShards"]
+
+DEFAULT_SHARD_RECEIVERS = 20_000
+"""Receivers per shard: large enough that a task's compute (a population of 100 at 10
+snapshots: about 1 s) dwarfs its scheduling cost."""
+
+
+@dataclass(frozen=True)
+class _Shard:
+    """One shard's inputs to the objective kernel."""
+
+    satellites: SatelliteFim
+    receivers: ReceiverSet
+
+
+@dataclass(frozen=True)
+class _Weights:
+    """The HAPS information weights and elevation mask of the objective."""
+
+    psi_los: float
+    psi_nlos: float
+    elevation_mask_deg: float
+
+
+class ReceiverShards:
+    """The objective of a problem, evaluated shard by shard on an executor.
+
+    Parameters
+    ----------
+    satellites : SatelliteFim
+        Satellite terms (10, T, R) of the ROI receivers.
+    receivers : ReceiverSet
+        The same R receivers.
+    psi_los, psi_nlos : float
+        HAPS information weights (1/m^2).
+    elevation_mask_deg : float
+        A HAPS below this elevation at a receiver is unavailable to it.
+    executor : Executor
+        Where the shards run (scattered to it once, here).
+    shard_receivers : int
+        Receivers per shard (the last shard takes the rest).
+    """
+
+    def __init__(
+        self,
+        satellites: SatelliteFim,
+        receivers: ReceiverSet,
+        psi_los: float,
+        psi_nlos: float,
+        elevation_mask_deg: float,
+        executor: Executor,
+        shard_receivers: int = DEFAULT_SHARD_RECEIVERS,
+    ) -> None:
+        if isinstance(shard_receivers, bool) or not isinstance(shard_receivers, int | np.integer):
+            raise InvalidInputError(
+                f"shard_receivers must be a whole number of receivers, got {shard_receivers!r}"
+            )
+        if shard_receivers < 1:
+            raise InvalidInputError(f"shard_receivers must be >= 1, got {shard_receivers}")
+        self.shard_receivers = int(shard_receivers)
+        self.bounds = np.append(np.arange(0, receivers.n, self.shard_receivers), receivers.n)
+        self.n_cells = satellites.n_snapshots * receivers.n
+        shards = [_cut(satellites, receivers, lo, hi) for lo, hi in self.spans]
+        weights = _Weights(float(psi_los), float(psi_nlos), float(elevation_mask_deg))
+        self.executor = executor
+        self._shared: Shared = executor.scatter((shards, weights))
+
+    @property
+    def spans(self) -> list[tuple[int, int]]:
+        """``(first, stop)`` receiver index of every shard."""
+        return [(int(a), int(b)) for a, b in zip(self.bounds[:-1], self.bounds[1:], strict=True)]
+
+    def avg_peb(
+        self, positions_ecef_m: NDArray[np.float64], counts: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Average PEB (metres) of every individual (positions (P, H, 3), counts (P,))."""
+        pos = np.ascontiguousarray(positions_ecef_m, float)
+        cnt = np.ascontiguousarray(counts, np.int64)
+        items = [(index, pos, cnt) for index in range(len(self.spans))]
+        total = np.zeros(len(cnt))
+        for part in self.executor.map(_shard_sum, items, self._shared):
+            total += part
+        return total / self.n_cells
+
+
+def _cut(satellites: SatelliteFim, receivers: ReceiverSet, lo: int, hi: int) -> _Shard:
+    """The shard of receivers ``lo:hi`` as contiguous arrays."""
+    return _Shard(SatelliteFim(satellites.terms[:, :, lo:hi]), receivers.subset(slice(lo, hi)))
+
+
+def _shard_sum(
+    item: tuple[int, NDArray[np.float64], NDArray[np.int64]],
+    shared: tuple[list[_Shard], _Weights],
+) -> NDArray[np.float64]:
+    """Sum of the PEB over one shard's receiver-snapshots for every individual (a task)."""
+    index, positions, counts = item
+    shards, w = shared
+    shard = shards[index]
+    mean = population_objective(
+        shard.satellites,
+        shard.receivers,
+        positions,
+        counts,
+        w.psi_los,
+        w.psi_nlos,
+        w.elevation_mask_deg,
+    )
+    return mean * (shard.satellites.n_snapshots * shard.receivers.n)
