@@ -1,16 +1,18 @@
 """Benchmark: the objective with the ROI receivers in shards on Dask, against one call.
 
-Builds the Wall Street scenario (``../shared/data``) and evaluates one population of 100
-random configurations (1 to 8 HAPS) of its 935 ROI receivers x 10 worst snapshots:
+Builds the Wall Street scenario (``../shared/data``) and, for a city-scale ROI, repeats its 935
+ROI receivers (their satellite terms, positions and masks) ``--replicate`` times (20: 18,700
+receivers x 10 worst snapshots; the cost per receiver-snapshot is that of real receivers).
+One population of 100 random configurations (1 to 8 HAPS) is evaluated:
 
 * in one kernel call in this process, numba with 1 thread (the reference of this run);
 * in shards of ``--shard`` receivers on a Dask ``LocalCluster`` of 1 and of 2 single-threaded
   workers, after one warm-up evaluation (scatter and compilation);
 
-and prints the seconds per evaluation, the speed-up of 2 workers over 1, the overhead of
+and it prints the seconds per evaluation, the speed-up of 2 workers over 1, the overhead of
 sharding on one worker against the one-call reference, and whether the 1- and 2-worker
-values are bit-identical. Wall Street's ROI is small for sharding: the per-call round trip is
-a larger share than it would be for a city-scale ROI (docs/scaling.md).
+values are bit-identical. ``--replicate 1`` measures Wall Street's own small ROI, where the
+per-task round trip of Dask is a large share.
 
 Run from the repository root: ``python -m benchmarks.bench_shards``.
 """
@@ -29,7 +31,10 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # this process and the workers it starts,
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem
 from hapsmodel.build import build_scenario
-from hapsmodel.executor import make_executor
+from hapsmodel.executor import Executor, make_executor
+from hapsmodel.objective import ReceiverSet, population_objective
+from hapsmodel.peb import SatelliteFim
+from hapsmodel.receiver_shards import ReceiverShards
 from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
@@ -43,35 +48,55 @@ def _population(prob: PlacementProblem, size: int) -> list[np.ndarray]:
     ]
 
 
-def _seconds(prob: PlacementProblem, population: list[np.ndarray], repeats: int) -> float:
-    prob.avg_peb(population)  # warm-up: compile, scatter
+def _tiled(prob: PlacementProblem, copies: int) -> tuple[SatelliteFim, ReceiverSet]:
+    r = prob.receivers
+    receivers = ReceiverSet(
+        np.tile(r.ecef_m, copies), np.tile(r.enu_rows, copies),
+        np.tile(r.sin_skyline, (copies, 1)), np.tile(r.skyline_el_deg, (copies, 1)),
+    )  # fmt: skip
+    return SatelliteFim(np.tile(prob._sat.terms, (1, 1, copies))), receivers
+
+
+def _seconds(evaluate, repeats: int) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
+    values = evaluate()  # warm-up: compile, scatter
     t0 = time.perf_counter()
     for _ in range(repeats):
-        prob.avg_peb(population)
-    return (time.perf_counter() - t0) / repeats
+        evaluate()
+    return (time.perf_counter() - t0) / repeats, values
+
+
+def _shards(satellites, receivers, weights, executor: Executor, size: int) -> ReceiverShards:  # type: ignore[no-untyped-def]
+    return ReceiverShards(satellites, receivers, *weights, executor, size)
 
 
 def main() -> None:
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--shard", type=int, default=240, help="receivers per shard")
-    parser.add_argument("--repeats", type=int, default=10, help="evaluations timed")
+    parser.add_argument("--replicate", type=int, default=20, help="copies of the ROI")
+    parser.add_argument("--shard", type=int, default=2400, help="receivers per shard")
+    parser.add_argument("--repeats", type=int, default=5, help="evaluations timed")
     args = parser.parse_args()
     shared_data()
     prob = PlacementProblem(build_scenario(load_spec(SPEC)))
-    population = _population(prob, 100)
-    one_call = _seconds(prob, population, args.repeats)
+    satellites, receivers = _tiled(prob, args.replicate)
+    population = prob.as_population(_population(prob, 100))
+    pos, counts = population.positions_ecef_m, population.counts
+    psi = prob.errors.information_weights()
+    weights = (psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg)
+    one_call, _ = _seconds(
+        lambda: population_objective(satellites, receivers, pos, counts, *weights), args.repeats
+    )
     seconds, values = {}, {}
     for workers in (1, 2):
         with make_executor(workers=workers) as executor:
-            prob.distribute(executor, args.shard)
-            seconds[workers] = _seconds(prob, population, args.repeats)
-            values[workers] = prob.avg_peb(population)
-        prob.distribute(None)
-    shards = len(range(0, prob.receivers.n, args.shard))
+            shards = _shards(satellites, receivers, weights, executor, args.shard)
+            seconds[workers], values[workers] = _seconds(
+                lambda s=shards: s.avg_peb(pos, counts), args.repeats
+            )
     print(
-        f"Wall Street: {prob.receivers.n} ROI receivers x {prob.snapshot_indices.size} "
-        f"snapshots, 100 configurations, {shards} shards of {args.shard}"
+        f"Wall Street ROI x {args.replicate}: {receivers.n} receivers x "
+        f"{satellites.n_snapshots} snapshots, 100 configurations, {len(shards.spans)} shards "
+        f"of {args.shard}"
     )
     print(f"one call, 1 thread      : {one_call * 1e3:.1f} ms per evaluation")
     print(f"shards, 1 Dask worker   : {seconds[1] * 1e3:.1f} ms "

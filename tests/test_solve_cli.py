@@ -139,6 +139,37 @@ def test_a_wide_count_range_prints_only_the_counts_on_a_front(
     assert rows == sorted(set(result.counts[result.feasible].tolist()))
 
 
+def test_warm_start_sdp_and_receiver_shards_through_solve(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "r.h5"
+    args = ("--solver", "asdnsga2", "--generations", "2", "--pop-size", "8", "--n-max", "3")
+    code, stdout, stderr = _run(capsys, "solve", DEMO_H5, *args, "--warm-start", "sdp",
+                                "--shard-receivers", "100", "-o", out)  # fmt: skip
+    assert code == 0, stderr
+    assert "warm start: sdp configurations (average PEB) 1:" in stderr
+    sdp_peb = {int(n): float(v) for n, v in re.findall(r"(\d): ([\d.]+) m", stderr)}
+    assert sorted(sdp_peb) == [1, 2, 3]
+    best = read_results(out).results["asdnsga2"].best_by_count()
+    for n, peb_m in sdp_peb.items():  # the warm start seeded the first population
+        assert best[n] <= peb_m + 0.005
+
+
+def test_greedy_precision_is_recorded_and_kept_on_resume(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "g.h5"
+    grid = ("--solver", "greedy", "--grid-az-deg", "30", "--grid-el-deg", "20", "--n-max", "2")
+    code, _, stderr = _run(capsys, "solve", DEMO_H5, *grid, "--grid-precision", "float64",
+                           "-o", out)  # fmt: skip
+    assert code == 0, stderr
+    result = read_results(out).results["greedy"]
+    assert result.options["precision"] == "float64"
+    assert "float64_reevaluated" not in result.history[-1]
+    code, _, stderr = _run(capsys, "solve", DEMO_H5, "--resume", out, "--grid-precision", "mixed")
+    assert code == 2 and "--grid-precision mixed differs" in stderr
+
+
 def test_default_output_is_named_after_the_scenario(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -223,6 +254,10 @@ def _bad_cases(tmp: Path, finished: Path) -> list[tuple[list[Any], str]]:
         (["--resume", finished, "--solver", TOY_WIDE_NAME], "--solver toy-wide differs"),
         (["--resume", finished, "--n-max", "4"], "--n-max 4 differs"),
         (["--resume", finished, "--generations", "2"], "beyond the 2 generations asked for"),
+        (["--solver", TOY_NAME, "--shard-receivers", "0"], "--shard-receivers must be >= 1"),
+        (["--solver", TOY_SCAN_NAME, "--warm-start", "sdp"], "toy-scan take no warm start"),
+        (["--resume", finished, "--warm-start", "sdp"], "seeds the first population of a new"),
+        (["--grid-precision", "float16"], "'float16' is not one of 'mixed', 'float64'"),
     ]
 
 

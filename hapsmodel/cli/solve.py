@@ -299,11 +299,6 @@ def _check_warm_start(plan: _Plan, warm_start: str | None) -> None:
     """``--warm-start`` only on a new run whose solvers all take one."""
     if warm_start is None:
         return
-    if plan.resume is not None:
-        raise InvalidInputError(
-            "--warm-start seeds the first population of a new run; a resumed run already has "
-            "one: drop --warm-start"
-        )
     refusing = [n for n in plan.names if not solver_info(n).accepts_warm_start]
     if refusing:
         raise InvalidInputError(
@@ -412,6 +407,11 @@ def solve(
     """
     scenario_path = Path(scenario_file)
     out = None if output is None else Path(output)
+    if resume is not None and given["warm_start"] is not None:
+        raise InvalidInputError(
+            "--warm-start seeds the first population of a new run; a resumed run already has "
+            "one: drop --warm-start"
+        )
     if resume is None:
         plan = _plan_new(scenario_path, given, out, overwrite)
     else:
