@@ -2,8 +2,13 @@
 
 For a configuration the average 3D PEB over the ROI is computed at all epochs of the
 scenario (97 over a day by default); across epochs it is summarized by the mean, standard
-deviation (population, ddof = 0), root mean square and coefficient of variation (STD / mean),
-and compared with the satellite-only case as reductions in percent.
+deviation, root mean square and coefficient of variation (STD / mean), and compared with the
+satellite-only case as reductions in percent (of the mean, STD, RMS and CV).
+
+The STD is the sample estimator (``ddof = 1``, divisor n - 1) by default: the method's
+satellite-only row (mean 32.2059 m, STD 6.0677 m, RMS 32.7667 m over 97 epochs) is consistent
+only with it - with ``ddof = 0`` that mean and RMS give an STD of 6.0363 m. ``ddof = 0`` (the
+population estimator) remains an option.
 """
 
 from __future__ import annotations
@@ -29,12 +34,13 @@ class DayStatistics:
     cv: float
 
     @classmethod
-    def from_per_epoch(cls, per_epoch_m: ArrayLike) -> DayStatistics:
-        """Summarize per-epoch average PEBs (+inf propagates to every statistic)."""
+    def from_per_epoch(cls, per_epoch_m: ArrayLike, ddof: int = 1) -> DayStatistics:
+        """Summarize per-epoch average PEBs (+inf propagates to every statistic); ``ddof``:
+        the STD's delta degrees of freedom (1: sample, the method's; 0: population)."""
         values = np.asarray(per_epoch_m, float)
         mean = float(values.mean())
         finite = bool(np.isfinite(values).all())
-        std = float(values.std()) if finite else float("inf")
+        std = float(values.std(ddof=ddof)) if finite and values.size > ddof else float("inf")
         rms = float(np.sqrt(np.mean(values**2)))
         return cls(values, mean, std, rms, std / mean if finite and mean > 0 else float("inf"))
 
@@ -54,14 +60,15 @@ class DayComparison:
 
     @property
     def reduction_percent(self) -> dict[str, float]:
-        """Relative reduction of mean, STD and RMS by the HAPS, percent (positive = better)."""
+        """Relative reduction of mean, STD, RMS and CV by the HAPS, percent (positive =
+        better)."""
         return {
             k: 100.0 * (1.0 - getattr(self.haps, k) / getattr(self.sat_only, k))
-            for k in ("mean_m", "std_m", "rms_m")
+            for k in ("mean_m", "std_m", "rms_m", "cv")
         }
 
 
-def day_statistics(problem: object, configuration: ArrayLike) -> DayStatistics:
+def day_statistics(problem: object, configuration: ArrayLike, ddof: int = 1) -> DayStatistics:
     """Average PEB of one configuration at every epoch of the problem's scenario.
 
     Parameters
@@ -69,6 +76,8 @@ def day_statistics(problem: object, configuration: ArrayLike) -> DayStatistics:
     problem : PlacementProblem
     configuration : array_like (n, 3)
         ECEF positions; n = 0 gives the satellite-only day.
+    ddof : int
+        The STD's delta degrees of freedom (see the module notes).
     """
     pop = problem.as_population([np.asarray(configuration, float).reshape(-1, 3)], allow_empty=True)
     psi = problem.errors.information_weights()
@@ -82,11 +91,12 @@ def day_statistics(problem: object, configuration: ArrayLike) -> DayStatistics:
         problem.elevation_mask_deg,
         per_receiver=True,
     )
-    return DayStatistics.from_per_epoch(each[0].mean(axis=1))
+    return DayStatistics.from_per_epoch(each[0].mean(axis=1), ddof)
 
 
-def day_comparison(problem: object, configuration: ArrayLike) -> DayComparison:
+def day_comparison(problem: object, configuration: ArrayLike, ddof: int = 1) -> DayComparison:
     """Day statistics of a configuration and of the satellites alone."""
     return DayComparison(
-        day_statistics(problem, configuration), day_statistics(problem, np.zeros((0, 3)))
+        day_statistics(problem, configuration, ddof),
+        day_statistics(problem, np.zeros((0, 3)), ddof),
     )

@@ -61,18 +61,37 @@ def test_sat_only_day_equals_the_scenario_and_haps_help(demo: hm.Scenario) -> No
     np.testing.assert_allclose(sat_only.per_epoch_m, demo.sat_only_peb_m, rtol=1e-12)
     values = demo.sat_only_peb_m
     assert sat_only.mean_m == pytest.approx(values.mean())
-    assert sat_only.std_m == pytest.approx(values.std())
+    n = values.size
+    sample_std = np.sqrt(np.sum((values - values.mean()) ** 2) / (n - 1))  # the method's STD
+    assert sat_only.std_m == pytest.approx(sample_std, rel=1e-12)
     assert sat_only.rms_m == pytest.approx(np.sqrt(np.mean(values**2)))
-    assert sat_only.cv == pytest.approx(values.std() / values.mean())
+    assert sat_only.cv == pytest.approx(sample_std / values.mean(), rel=1e-12)
+    population = hm.day_statistics(prob, np.zeros((0, 3)), ddof=0)
+    assert population.std_m == pytest.approx(sample_std * np.sqrt((n - 1) / n), rel=1e-12)
     config = prob.haps_at([0, 90, 180, 270], [70, 70, 70, 70], [20e3] * 4)
     comparison = hm.day_comparison(prob, config)
     assert np.all(comparison.haps.per_epoch_m < comparison.sat_only.per_epoch_m)
     assert comparison.reduction_percent["mean_m"] == pytest.approx(
         100 * (1 - comparison.haps.mean_m / sat_only.mean_m)
     )
+    assert comparison.reduction_percent["cv"] == pytest.approx(
+        100 * (1 - comparison.haps.cv / sat_only.cv)
+    )
     # the worst-snapshot average equals the mean of those epochs of the day
     assert prob.avg_peb([config])[0] == pytest.approx(
         comparison.haps.per_epoch_m[demo.worst_epochs].mean(), rel=1e-12
+    )
+
+
+def test_the_methods_satellite_only_row_fits_the_sample_std_only() -> None:
+    # mean 32.2059, STD 6.0677, RMS 32.7667 over 97 epochs: RMS^2 = mean^2 + (n-1)/n STD^2
+    n, mean, std, rms = 97, 32.2059, 6.0677, 32.7667
+    assert np.sqrt(mean**2 + (n - 1) / n * std**2) == pytest.approx(rms, abs=2e-4)
+    assert abs(np.sqrt(mean**2 + std**2) - rms) > 5e-3  # the population reading does not fit
+    stats = hm.DayStatistics.from_per_epoch(np.array([1.0, 2.0, 3.0, 4.0]))
+    assert stats.std_m == pytest.approx(np.sqrt(5.0 / 3.0), rel=1e-15)
+    assert hm.DayStatistics.from_per_epoch([1.0, 2.0, 3.0, 4.0], ddof=0).std_m == pytest.approx(
+        np.sqrt(1.25), rel=1e-15
     )
 
 
