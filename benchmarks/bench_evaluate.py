@@ -60,7 +60,7 @@ def _haps_geometry(prob: PlacementProblem, pop: Population) -> tuple[np.ndarray,
     weight = np.zeros(unit.shape[:-1])
     for i in range(len(pop)):
         config = pop.configuration(i)
-        geo = source_geometry(rx.ecef_m.T, rx.skyline_el_deg, config, prob.elevation_mask_deg)
+        geo = source_geometry(rx.ecef_m.T, rx.skyline_el_deg, config, prob.haps_mask_deg)
         unit[i, : len(config)] = np.swapaxes(geo.unit, 0, 1)
         w = np.where(geo.los, psi.haps_los, psi.haps_nlos) * geo.available
         weight[i, : len(config)] = w.T

@@ -58,7 +58,7 @@ def main() -> None:
     prob = PlacementProblem(build_scenario(load_spec(SPEC)))
     grid = CandidateGrid.for_region(prob.region)
     psi = prob.errors.information_weights()
-    weights = (psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg)
+    weights = (psi.haps_los, psi.haps_nlos, prob.haps_mask_deg)
     chosen = prob.haps_at(np.array([0.0, 180.0]), np.array([60.0, 45.0]), np.array([20e3, 20e3]))
     current = CurrentFim.with_haps(prob._sat.terms, prob.receivers, chosen, *weights)
     rng = np.random.default_rng(0)

@@ -82,7 +82,7 @@ def main() -> None:
     population = prob.as_population(_population(prob, 100))
     pos, counts = population.positions_ecef_m, population.counts
     psi = prob.errors.information_weights()
-    weights = (psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg)
+    weights = (psi.haps_los, psi.haps_nlos, prob.haps_mask_deg)
     one_call, _ = _seconds(
         lambda: population_objective(satellites, receivers, pos, counts, *weights), args.repeats
     )

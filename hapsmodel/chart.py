@@ -166,6 +166,21 @@ class Chart:
         """Map chart points into the valid set; see :func:`clip`."""
         return clip(chart)
 
+    def sample(self, uniforms: ArrayLike) -> NDArray[np.float64]:
+        """Chart points uniform over the feasible cone by area in the sky (solid angle seen
+        from the centre) and uniform in altitude, from uniforms (..., 3) in [0, 1).
+
+        The zenith angle ``z`` has density proportional to ``sin z`` on ``[0, z_max]``
+        (``z_max = 90 deg - mask``): ``cos z = 1 - u0 (1 - cos z_max)``; the azimuth is
+        ``360 deg * u1`` and ``w = u2``. Every point is valid (none lies on the boundary
+        unless ``u0`` rounds to 1).
+        """
+        u = np.asarray(uniforms, float)
+        z_max = np.radians(90.0 - self.region.elevation_mask_deg)
+        zenith = np.arccos(1.0 - u[..., 0] * (1.0 - np.cos(z_max)))
+        rho, az = np.minimum(zenith / z_max, 1.0), 2.0 * np.pi * u[..., 1]
+        return np.stack([rho * np.sin(az), rho * np.cos(az), u[..., 2]], axis=-1)
+
     @staticmethod
     def bounds() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Box bounds ``(lower, upper)`` of the chart coordinates for search operators."""

@@ -88,7 +88,7 @@ def day_statistics(problem: object, configuration: ArrayLike, ddof: int = 1) -> 
         pop.counts,
         psi.haps_los,
         psi.haps_nlos,
-        problem.elevation_mask_deg,
+        problem.haps_mask_deg,
         per_receiver=True,
     )
     return DayStatistics.from_per_epoch(each[0].mean(axis=1), ddof)

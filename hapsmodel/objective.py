@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from hapsmodel import geodesy
 from hapsmodel.peb import SatelliteFim, peb_reference, snapshot_mean
-from hapsmodel.sources import source_geometry
+from hapsmodel.sources import SourceGeometry, source_geometry
 
 __all__ = [
     "ReceiverSet",
@@ -300,32 +300,34 @@ def population_objective_reference(
     haps_psi: tuple[float, float],
     configurations: list[NDArray],
     elevation_mask_deg: float = 10.0,
+    haps_mask_deg: float | None = None,
 ) -> NDArray[np.float64]:
     """Slow per-receiver reference of the average PEB, one configuration at a time.
 
     For every configuration, snapshot and receiver it lists the sources with
     :func:`hapsmodel.sources.source_geometry` (az/el from geodesy, LOS from the mask) and
     calls :func:`hapsmodel.peb.peb_reference` (``np.linalg.inv``) on that receiver alone.
+    Satellites below ``elevation_mask_deg`` at a receiver are unavailable to it, HAPS below
+    ``haps_mask_deg`` (default the same; -90 deg makes every HAPS available).
     """
+    haps_mask = elevation_mask_deg if haps_mask_deg is None else haps_mask_deg
     out = np.empty(len(configurations))
     for i, config in enumerate(configurations):
+        haps = np.asarray(config, float).reshape(-1, 3)
         values = []
         for t in range(sat_ecef_m.shape[0]):
-            sources = np.concatenate([sat_ecef_m[t], np.asarray(config, float).reshape(-1, 3)])
-            is_haps = np.arange(len(sources)) >= sat_ecef_m.shape[1]
             for r in range(receivers_ecef_m.shape[0]):
-                geo = source_geometry(
-                    receivers_ecef_m[r : r + 1],
-                    skyline_el_deg[r : r + 1],
-                    sources,
-                    elevation_mask_deg,
-                )
-                los, avail = geo.los[0], geo.available[0]
-                w = np.where(
-                    is_haps,
-                    np.where(los, haps_psi[0], haps_psi[1]),
-                    np.where(los, sat_psi[0], sat_psi[1]),
-                )
-                values.append(peb_reference(geo.unit[0], np.where(avail, w, 0.0)))
+                rx, sky = receivers_ecef_m[r : r + 1], skyline_el_deg[r : r + 1]
+                sat = source_geometry(rx, sky, sat_ecef_m[t], elevation_mask_deg)
+                hap = source_geometry(rx, sky, haps, haps_mask)
+                w = np.concatenate([_weights_of(sat, sat_psi), _weights_of(hap, haps_psi)])
+                unit = np.concatenate([sat.unit[0], hap.unit[0]])
+                values.append(peb_reference(unit, w))
         out[i] = np.mean(values)
     return out
+
+
+def _weights_of(geometry: SourceGeometry, psi: tuple[float, float]) -> NDArray[np.float64]:
+    """Information weight of each source of one receiver's geometry (0 if unavailable)."""
+    los, available = geometry.los[0], geometry.available[0]
+    return np.where(available, np.where(los, psi[0], psi[1]), 0.0)

@@ -37,7 +37,9 @@ from hapsmodel.region import Region
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim
 
-__all__ = ["Elite", "Evaluation", "PlacementProblem", "Population"]
+__all__ = ["HAPS_AVAILABILITY", "Elite", "Evaluation", "PlacementProblem", "Population"]
+
+HAPS_AVAILABILITY = ("center", "receiver")
 
 
 @dataclass
@@ -58,6 +60,13 @@ class PlacementProblem:
     threshold_m : float, optional
         PEB threshold tau of the elite rule (default the scenario's, 18 m); a positive
         number of metres.
+    haps_availability : "center" or "receiver"
+        When a HAPS counts at a receiver. ``"center"`` (the default, the method's): a HAPS
+        that meets the elevation mask seen from the region center - the built-in constraint
+        every feasible configuration meets - is available to every ROI receiver (LOS or NLOS
+        still per receiver from its skyline). ``"receiver"``: only where it is above the mask
+        seen from that receiver (a HAPS near the cone's boundary drops out for part of the
+        ROI). Satellites always use the per-receiver mask.
     """
 
     scenario: Scenario
@@ -65,6 +74,7 @@ class PlacementProblem:
     errors: str | ErrorPreset | None = None
     snapshots: str | Sequence[int] = "worst"
     threshold_m: float | None = None
+    haps_availability: str = "center"
     constraints: ConstraintSet = field(init=False)
     _shards: ReceiverShards | None = field(default=None, init=False, repr=False)
 
@@ -81,6 +91,11 @@ class PlacementProblem:
         self.threshold_m = _threshold(
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
+        if self.haps_availability not in HAPS_AVAILABILITY:
+            raise InvalidInputError(
+                f"haps_availability must be one of {', '.join(HAPS_AVAILABILITY)}, got "
+                f"{self.haps_availability!r}"
+            )
         self.constraints = ConstraintSet(self.region)
 
     # ------------------------------------------------------------------ data views
@@ -95,6 +110,13 @@ class PlacementProblem:
     def elevation_mask_deg(self) -> float:
         """Elevation mask for satellites and HAPS, and the cone's half-opening complement."""
         return self.region.elevation_mask_deg
+
+    @property
+    def haps_mask_deg(self) -> float:
+        """The elevation below which a HAPS is unavailable to a receiver, as the kernels take
+        it: the mask under ``haps_availability="receiver"``, -90 deg (never) under
+        ``"center"``."""
+        return self.elevation_mask_deg if self.haps_availability == "receiver" else -90.0
 
     @cached_property
     def chart(self) -> Chart:
@@ -259,7 +281,7 @@ class PlacementProblem:
             self._shards = None
             return
         psi = self.errors.information_weights()
-        mask = self.elevation_mask_deg
+        mask = self.haps_mask_deg
         self._shards = ReceiverShards(
             self._sat, self.receivers, psi.haps_los, psi.haps_nlos, mask, executor, shard_receivers
         )
@@ -276,7 +298,7 @@ class PlacementProblem:
             pop.counts,
             psi.haps_los,
             psi.haps_nlos,
-            self.elevation_mask_deg,
+            self.haps_mask_deg,
             per_receiver=per_receiver,
         )
 
@@ -293,6 +315,7 @@ class PlacementProblem:
             (psi.haps_los, psi.haps_nlos),
             [np.asarray(c, float) for c in configurations],
             self.elevation_mask_deg,
+            self.haps_mask_deg,
         )
 
     def gdop(self, population: Population | Sequence[ArrayLike] | ArrayLike) -> Any:
@@ -305,7 +328,7 @@ class PlacementProblem:
             pop.counts,
             1.0,
             1.0,
-            self.elevation_mask_deg,
+            self.haps_mask_deg,
             gdop=True,
         )
 

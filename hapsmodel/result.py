@@ -313,6 +313,7 @@ def problem_settings(problem: PlacementProblem) -> dict[str, Any]:
         "threshold_m": float(problem.threshold_m),
         "errors": problem.errors.to_dict(),
         "snapshots": [int(i) for i in problem.snapshot_indices],
+        "haps_availability": problem.haps_availability,
     }
 
 
@@ -325,8 +326,10 @@ def problem_from_settings(scenario: Any, settings: dict[str, Any]) -> PlacementP
             errors=ErrorPreset.from_dict(settings["errors"]),
             snapshots=[int(i) for i in settings["snapshots"]],
             threshold_m=float(settings["threshold_m"]),
+            # files written before the setting existed were made under the per-receiver rule
+            haps_availability=str(settings.get("haps_availability", "receiver")),
         )
-    except (KeyError, TypeError, ValueError, ErrorModelError) as err:
+    except (KeyError, TypeError, ValueError, ErrorModelError, InvalidInputError) as err:
         raise DataFileError(f"the recorded problem settings are unusable ({err})") from None
 
 

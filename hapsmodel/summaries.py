@@ -119,7 +119,10 @@ def format_scenario_summary(s: dict[str, Any]) -> str:
 
 
 def evaluation_report(
-    scenario: Scenario, haps: list[tuple[float, float, float]], errors: str | None
+    scenario: Scenario,
+    haps: list[tuple[float, float, float]],
+    errors: str | None,
+    haps_availability: str = "center",
 ) -> dict[str, Any]:
     """What ``hapsmodel evaluate`` reports, as plain JSON-able values.
 
@@ -130,8 +133,10 @@ def evaluation_report(
         HAPS seen from the region centre; empty for the satellites alone.
     errors : str or None
         Error-model preset (default the scenario's).
+    haps_availability : str
+        ``"center"`` or ``"receiver"`` (see :class:`~hapsmodel.problem.PlacementProblem`).
     """
-    problem = PlacementProblem(scenario, errors=errors)
+    problem = PlacementProblem(scenario, errors=errors, haps_availability=haps_availability)
     if not np.all(np.isfinite(np.asarray(haps, float))):
         raise InvalidInputError(
             "every HAPS needs finite AZ_DEG,EL_DEG,ALT_M numbers, e.g. 120,45,20000"
@@ -265,6 +270,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
             "threshold_m": problem["threshold_m"],
             "errors": problem["errors"]["name"],
             "snapshots": len(problem["snapshots"]),
+            "haps_availability": problem.get("haps_availability", "receiver"),
         },
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
@@ -294,7 +300,7 @@ def format_result_summary(s: dict[str, Any]) -> str:
         f"{s['generations']}",
         f"scenario      {s['scenario']['file']} (sha256 {s['scenario']['sha256'][:16]}...)",
         f"problem       {p['n_min']}..{p['n_max']} HAPS, tau {tau:g} m, {p['errors']} errors, "
-        f"{p['snapshots']} snapshots",
+        f"{p['snapshots']} snapshots, HAPS available by the {p['haps_availability']} rule",
         f"run           seed {s['seed']}, population {s['pop_size'] or '-'}, checkpoint every "
         f"{s['checkpoint_every']} steps",
     ]

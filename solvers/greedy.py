@@ -323,7 +323,7 @@ class _CandidateValues:
     ) -> None:
         psi = problem.errors.information_weights()
         self.problem, self.chosen_m, self.haps_allowed = problem, chosen_m, haps_allowed
-        self.weights = (psi.haps_los, psi.haps_nlos, problem.elevation_mask_deg)
+        self.weights = (psi.haps_los, psi.haps_nlos, problem.haps_mask_deg)
         self.current = CurrentFim.with_haps(
             problem._sat.terms, problem.receivers, chosen_m, *self.weights
         )

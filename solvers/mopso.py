@@ -56,20 +56,23 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
 5. **Evaluation and bests.** The swarm is evaluated. A new position replaces the personal best
    when it dominates it (constrained domination of :mod:`hapsmodel.solvers.sorting`), is
    discarded when the personal best dominates it, and otherwise replaces it on a fair coin.
-6. **Stratified archive update** (:func:`~hapsmodel.solvers.swarm.update_archive`). Archive and
-   swarm are merged, duplicates removed (:func:`~hapsmodel.solvers.sorting.unique_mask`, the
-   archive copy kept), and the first front under constrained domination kept (only feasible
-   members when any exist). Inside each count stratum, members whose other objectives coincide
-   keep only the one with the smallest first objective (the first one on ties). For the two-
-   objective HAPS problem (PEB, count) the second objective *is* the count, so this leaves at
-   most one member per count: the one with the smallest PEB (the first front already drops a
-   count whose best PEB is not better than that of a smaller count). For fixed-length
-   benchmarks (a single count) it leaves the non-dominated set (with identical objective
+6. **Stratified archive update** (:func:`~hapsmodel.solvers.swarm.update_archive`), as the
+   method publishes it. Archive and swarm are merged, duplicates removed
+   (:func:`~hapsmodel.solvers.sorting.unique_mask`, the archive copy kept), and the merged set
+   is sorted into fronts under constrained domination. For every count present, the members of
+   that count in the *first front that has any* are kept - so a count whose best member is
+   dominated (by a smaller count with a lower PEB, or only infeasible) keeps its leader.
+   Inside each count stratum, members whose other objectives coincide keep only the one with
+   the smallest first objective (the first one on ties). For the two-objective HAPS problem
+   (PEB, count) the second objective *is* the count, so this leaves exactly one member per
+   count present: the one with the smallest PEB (among the feasible ones when any exist). For
+   fixed-length benchmarks (a single count) it leaves the first front (identical objective
    vectors merged). When more than ``archive_size`` members remain, the most crowded member
    (smallest crowding distance, first on ties) is removed and crowding is recomputed,
    repeatedly, until ``archive_size`` remain.
 
-:meth:`MOPSO.front` returns the archive, which is a unique first front by construction.
+:meth:`MOPSO.front` returns the archive's first front (its non-dominated members, feasible
+ones first): the archive itself may hold dominated members, one per count, as leaders.
 Timings of the three phases accumulate in ``MOPSO.timings`` (``evaluation_s``,
 ``selection_s``: leaders, personal bests and archive, ``variation_s``: flight, mutation and
 repair). :meth:`~hapsmodel.solvers.base.Solver.get_state` holds every array of
@@ -101,7 +104,7 @@ from hapsmodel.solvers.population import (
 )
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
-from hapsmodel.solvers.sorting import crowding_distance
+from hapsmodel.solvers.sorting import crowding_distance, fast_non_dominated_sort
 from hapsmodel.solvers.swarm import (
     carry_velocity,
     matched_targets,
@@ -258,12 +261,13 @@ class MOPSO(Solver):
         self.generation += 1
 
     def front(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """The archive (a unique first front): X, counts, F, CV, copies."""
+        """The archive's first front (constrained domination): X, counts, F, CV, copies."""
+        first = fast_non_dominated_sort(self.archive_F, self.archive_CV) == 0
         return (
-            self.archive_X.copy(),
-            self.archive_counts.copy(),
-            self.archive_F.copy(),
-            self.archive_CV.copy(),
+            self.archive_X[first].copy(),
+            self.archive_counts[first].copy(),
+            self.archive_F[first].copy(),
+            self.archive_CV[first].copy(),
         )
 
     def population(self) -> tuple[NDArray, NDArray, NDArray, NDArray]:

@@ -79,8 +79,9 @@ def mutation_triggers(seed: int, generation: int, pop_size: int, n_max: int, p_m
 def initial_population(
     problem: SearchProblem, pop_size: int, seed: int, warm_start: Any = None
 ) -> tuple[NDArray, NDArray]:
-    """The shared first population: counts uniform in [n_min, n_max], blocks uniform in the
-    box, repaired. Depends only on the seed (and the warm start), so every solver of a run
+    """The shared first population: counts uniform in [n_min, n_max], blocks drawn by
+    :meth:`SearchProblem.sample_blocks` (for HAPS: uniform over the feasible cone by sky
+    area), repaired. Depends only on the seed (and the warm start), so every solver of a run
     starts from it.
 
     Parameters
@@ -93,8 +94,7 @@ def initial_population(
     """
     rng = np.random.default_rng([int(seed), 0, 0])
     counts = rng.integers(problem.n_min, problem.n_max + 1, pop_size).astype(np.int64)
-    lo, hi = problem.block_lower, problem.block_upper
-    X = lo + (hi - lo) * rng.random((pop_size, problem.n_max, problem.block_dim))
+    X = problem.sample_blocks(rng, (pop_size, problem.n_max))
     X[np.arange(problem.n_max)[None, :] >= counts[:, None]] = np.nan
     X = problem.repair(X, counts)
     if warm_start is not None:

@@ -157,7 +157,7 @@ class Sdp(Solver):
         rows = np.unique(np.linspace(0, n_t - 1, min(opts.snapshots, n_t)).round().astype(int))
         terms = prob._sat.terms[:, rows][:, :, picks]
         psi = prob.errors.information_weights()
-        weights = (psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg)
+        weights = (psi.haps_los, psi.haps_nlos, prob.haps_mask_deg)
         data = DesignData.build(
             terms, prob.receivers.subset(picks), sizes, self.candidates_m, weights,
             opts.ridge_fraction,

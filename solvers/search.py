@@ -73,6 +73,12 @@ class SearchProblem:
         """Extra history figures of the elite (none by default)."""
         return {}
 
+    def sample_blocks(self, rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray:
+        """Random blocks (*shape, block_dim) for a first population: uniform in the box by
+        default (one ``rng.random`` call)."""
+        lo, hi = self.block_lower, self.block_upper
+        return lo + (hi - lo) * rng.random((*shape, self.block_dim))
+
     def encode(self, configurations: Any) -> tuple[NDArray, NDArray]:
         """Warm-start configurations as blocks and counts (not supported by default)."""
         raise InvalidInputError(f"{type(self).__name__} takes no warm-start configurations")
@@ -167,6 +173,12 @@ class HapsSearchProblem(SearchProblem):
     def block_upper(self) -> NDArray[np.float64]:  # type: ignore[override]
         """Chart box upper bounds."""
         return self.problem.chart.bounds()[1]
+
+    def sample_blocks(self, rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray:
+        """HAPS uniform over the feasible cone by area in the sky and uniform in altitude
+        (:meth:`hapsmodel.chart.Chart.sample`), not a box clipped to the disk, which would
+        put about a fifth of them on the cone's boundary."""
+        return self.problem.chart.sample(rng.random((*shape, self.block_dim)))
 
     def _active(self, X: NDArray, counts: NDArray) -> NDArray[np.bool_]:
         return np.arange(X.shape[1])[None, :] < np.asarray(counts)[:, None]

@@ -53,7 +53,9 @@ def _truncate(F: NDArray, members: NDArray[np.int64], size: int) -> NDArray[np.i
 def update_archive(
     X: NDArray, counts: NDArray, F: NDArray, CV: NDArray, size: int
 ) -> NDArray[np.int64]:
-    """The stratified archive update (module notes, step 6) of a merged candidate set.
+    """The stratified archive update (module notes, step 6) of a merged candidate set: for
+    every count present, its members in the first front (constrained domination) that has any,
+    stratified and truncated.
 
     Parameters
     ----------
@@ -74,8 +76,13 @@ def update_archive(
     F = np.asarray(F, float)
     CV = np.asarray(CV, float)
     uniq = np.flatnonzero(unique_mask(F, X, counts))
-    first = uniq[fast_non_dominated_sort(F[uniq], CV[uniq]) == 0]
-    return _truncate(F, _stratify(counts, F, first), int(size))
+    rank = fast_non_dominated_sort(F[uniq], CV[uniq])
+    kept = []
+    for n in np.unique(counts[uniq]):  # each count from the first front that has any
+        of_count = counts[uniq] == n
+        kept.append(uniq[of_count & (rank == rank[of_count].min())])
+    members = np.sort(np.concatenate(kept)) if kept else uniq
+    return _truncate(F, _stratify(counts, F, members), int(size))
 
 
 def select_leaders(

@@ -28,7 +28,7 @@ COARSE = {"az_step_deg": 30.0, "el_step_deg": 10.0, "alt_step_m": 2000.0}
 
 def _weights(prob: hm.PlacementProblem) -> tuple[float, float, float]:
     psi = prob.errors.information_weights()
-    return psi.haps_los, psi.haps_nlos, prob.elevation_mask_deg
+    return psi.haps_los, psi.haps_nlos, prob.haps_mask_deg
 
 
 def _grid(prob: hm.PlacementProblem) -> tuple[CandidateGrid, np.ndarray]:

@@ -85,7 +85,7 @@ def test_stratified_archive_update_by_hand() -> None:
         [[0.1], [0.2], [0.3]],  # 3: n=3, PEB 32         -> dominated by entry 1
         [[0.5], [0.6], [0.7]],  # 4: n=3, PEB 20         -> kept
         [[0.7], [0.5], [0.6]],  # 5: duplicate of 4 (HAPS order differs) -> removed
-        [[0.1], [0.2], [0.3], [0.4]],  # 6: n=4, PEB 10 but infeasible -> excluded
+        [[0.1], [0.2], [0.3], [0.4]],  # 6: n=4, PEB 10, infeasible: the only n=4 -> kept
         [[0.8], [0.9]],  # 7: n=2, PEB 30 tie with 1, other blocks -> one per count: 1 kept
     ]
     X = _blocks(rows, 4)
@@ -93,12 +93,17 @@ def test_stratified_archive_update_by_hand() -> None:
     F = np.column_stack([[40, 30, 35, 32, 20, 20, 10, 30], counts]).astype(float)
     CV = np.array([0, 0, 0, 0, 0, 0, 0.5, 0])
     keep = sw.update_archive(X, counts, F, CV, size=10)
-    np.testing.assert_array_equal(keep, [0, 1, 4])
-    assert len(np.unique(counts[keep])) == len(keep)  # at most one member per count
+    np.testing.assert_array_equal(keep, [0, 1, 4, 6])  # every count, from its first front
+    assert len(np.unique(counts[keep])) == len(keep)  # one member per count
 
-    # nothing feasible: the least-violating members form the archive
+    # without 4 and 5, count 3's best (entry 3) is dominated by entry 1: it stays, from front 1
+    rest = np.array([0, 1, 2, 3, 6, 7])
+    kept = rest[sw.update_archive(X[rest], counts[rest], F[rest], CV[rest], size=10)]
+    np.testing.assert_array_equal(kept, [0, 1, 3, 6])
+
+    # nothing feasible: per count the least-violating front that has it, best PEB there
     CV_all = np.array([3.0, 2.0, 2.0, 5.0, 4.0, 4.0, 1.0, 2.5])
-    np.testing.assert_array_equal(sw.update_archive(X, counts, F, CV_all, size=10), [6])
+    np.testing.assert_array_equal(sw.update_archive(X, counts, F, CV_all, size=10), [0, 1, 4, 6])
 
 
 def test_single_count_archive_is_the_truncated_non_dominated_set() -> None:

@@ -124,7 +124,7 @@ def _new(
 
 @pytest.fixture(scope="module")
 def demo_problem(demo: Scenario) -> PlacementProblem:
-    return PlacementProblem(demo)
+    return PlacementProblem(demo, haps_availability="receiver")  # exercises the HAPS mask
 
 
 def _population(prob: PlacementProblem, n: int, seed: int) -> Population:
@@ -151,6 +151,9 @@ def test_objective_is_bit_identical_to_the_fused_loop(demo_problem: PlacementPro
             np.testing.assert_array_equal(new_mean, ref_mean)
             np.testing.assert_array_equal(new_each, ref_each)
         np.testing.assert_array_equal(prob.evaluate(pop).avg_peb_m, ref_mean_peb(prob, pop))
+        center = PlacementProblem(prob.scenario)  # the method's rule: every HAPS available
+        expected, _ = _fused(prob._sat, rx, pop, haps_psi, mask_deg=-90.0)
+        np.testing.assert_array_equal(center.evaluate(pop).avg_peb_m, expected)
     # the populations exercise the mask, both LOS outcomes and empty configurations
     sin_el, los = _numpy_geometry(prob, _population(prob, 40, 0))
     assert np.any(sin_el < np.sin(np.radians(10.0))) and 0.05 < los.mean() < 0.95

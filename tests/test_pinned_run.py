@@ -1,8 +1,11 @@
 """A short seeded ``hapsmodel solve`` of the demo scenario, pinned.
 
-The Pareto sets below were written by the code before the solver layer was restructured
-(``hapsmodel solve scenarios/demo.h5 --generations 6 --pop-size 16 --seed 4``, commit
-2f9cdce); a restructure, a speed-up or a new platform must reproduce them. Counts, evaluation
+The Pareto sets below (``hapsmodel solve scenarios/demo.h5 --generations 6 --pop-size 16
+--seed 4``) were pinned again when the method's rules replaced three readings of ours: HAPS
+availability referenced to the region centre, first populations uniform over the cone by sky
+area, and MOPSO's archive keeping every count from its first front (the earlier pins, from
+commit 2f9cdce, are in its history); a restructure, a speed-up or a new platform must
+reproduce them. Counts, evaluation
 numbers and the elite are integers and compared exactly; average PEBs and chart coordinates
 are floats, compared to 1e-9 relative (they are bit-identical on the machine that pinned
 them; other CPUs or library builds may round differently in the last digits).
@@ -23,28 +26,25 @@ DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 
 PINNED = {
     "asdnsga2": (
-        [1, 2, 3, 4, 5, 8],
-        [44.9497265953, 31.966032802, 28.0863811202, 24.1233999633, 20.3455398133, 17.0139178351],
-        8,
-        15.600703357353051,
+        [1, 2, 3, 4, 5, 6, 8],
+        [
+            43.8803261987, 29.3264137804, 26.6869401197, 23.1412583411, 19.2579221687,
+            17.9939108561, 16.2672466108,
+        ],
+        6,
+        16.006535053866553,
     ),
     "nsga3": (
-        [1, 2, 3, 4, 5, 6, 7, 8],
-        [
-            44.9491381475, 37.0265771087, 26.3805923897, 24.4003856874, 22.1398166926,
-            21.2619672928, 17.7680197959, 17.5821013914,
-        ],
-        7,
-        19.432066780392574,
+        [1, 3, 4, 5, 7, 8],
+        [43.140500386, 27.4538321797, 20.527557056, 19.8817349531, 18.7004697727, 15.3793710171],
+        8,
+        11.312812867388244,
     ),
     "mopso": (
-        [1, 2, 3, 5, 6, 7, 8],
-        [
-            49.5552288719, 43.3826269811, 26.2067893016, 21.5805680489, 20.8387483023,
-            19.3261192876, 17.0862943681,
-        ],
-        8,
-        17.503790057881513,
+        [1, 2, 3, 4, 5, 8],
+        [44.9679716964, 40.0196204661, 29.4129991931, 24.9279491073, 17.8165590399, 15.7977870974],
+        5,
+        11.661562292035224,
     ),
 }  # fmt: skip
 

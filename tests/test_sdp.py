@@ -91,8 +91,8 @@ def test_a_warm_started_first_generation_is_never_worse_than_the_warm_start(demo
     started = run(prob, ["asdnsga2"], {"generations": 1, "pop_size": 12, "seed": 3},
                   warm_start=warm)["asdnsga2"]  # fmt: skip
     first = started.history[0]["best_by_count"]
-    for configuration in warm.pareto:
-        assert first[configuration.count] <= configuration.avg_peb_m
+    for configuration in warm.pareto:  # (up to the chart encoding's round trip, ~1e-15)
+        assert first[configuration.count] <= configuration.avg_peb_m * (1 + 1e-12)
 
 
 def test_the_conic_solver_missing_or_failing_is_named(demo, monkeypatch) -> None:

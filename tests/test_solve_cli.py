@@ -144,7 +144,7 @@ def test_warm_start_sdp_and_receiver_shards_through_solve(
 ) -> None:
     out = tmp_path / "r.h5"
     args = ("--solver", "asdnsga2", "--generations", "2", "--pop-size", "8", "--n-max", "3")
-    code, stdout, stderr = _run(capsys, "solve", DEMO_H5, *args, "--warm-start", "sdp",
+    code, _, stderr = _run(capsys, "solve", DEMO_H5, *args, "--warm-start", "sdp",
                                 "--shard-receivers", "100", "-o", out)  # fmt: skip
     assert code == 0, stderr
     assert "warm start: sdp configurations (average PEB) 1:" in stderr

@@ -38,13 +38,26 @@ def _parse_haps(
     help="A HAPS seen from the region center, altitude in metres (repeat for several).",
 )
 @click.option("--errors", metavar="PRESET", help="Error-model preset (default: the scenario's).")
+@click.option(
+    "--haps-availability",
+    type=click.Choice(["center", "receiver"]),
+    default="center",
+    show_default=True,
+    help="A HAPS counts at every ROI receiver once it meets the mask at the center, or only "
+    "above the mask at each receiver.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def evaluate(
-    scenario_file: str, haps: list[tuple[float, float, float]], errors: str | None, as_json: bool
+    scenario_file: str,
+    haps: list[tuple[float, float, float]],
+    errors: str | None,
+    haps_availability: str,
+    as_json: bool,
 ) -> None:
     """Average PEB, day statistics, GDOP and constraint check of a HAPS configuration.
 
     Without --haps it reports the satellites alone.
     """
-    report = evaluation_report(Scenario.load(Path(scenario_file)), haps, errors)
+    scenario = Scenario.load(Path(scenario_file))
+    report = evaluation_report(scenario, haps, errors, haps_availability)
     echo_summary(report, as_json, format_evaluation)

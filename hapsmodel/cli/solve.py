@@ -100,6 +100,7 @@ def _plan_new(
         n_haps=(given["n_min"], given["n_max"]),
         errors=given["errors"],
         threshold_m=given["threshold_m"],
+        haps_availability=given["haps_availability"] or "center",
     )
     output = output or Path.cwd() / f"{scenario_path.stem}_result.h5"
     hint = f", or --resume {output} to continue the run it holds"
@@ -132,6 +133,9 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
     for key, flag in (("n_min", "--n-min"), ("n_max", "--n-max"), ("threshold_m", "--threshold-m")):
         if given[key] is not None and given[key] != settings[key]:
             raise _conflict(flag, given[key], settings[key])
+    recorded_rule = settings.get("haps_availability", "receiver")
+    if given["haps_availability"] not in (None, recorded_rule):
+        raise _conflict("--haps-availability", given["haps_availability"], recorded_rule)
     if given["errors"] is not None and preset(given["errors"]).to_dict() != settings["errors"]:
         raise _conflict("--errors", given["errors"], settings["errors"]["name"])
 
@@ -367,6 +371,12 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
 @click.option("--errors", metavar="PRESET", help="Error-model preset (default the scenario's).")
 @click.option("--n-min", type=int, help="Fewest HAPS (default the scenario's, at least 1).")
 @click.option("--n-max", type=int, help="Most HAPS (default the scenario's).")
+@click.option(
+    "--haps-availability",
+    type=click.Choice(["center", "receiver"]),
+    help="A HAPS counts at every ROI receiver once it meets the mask at the center (center, "
+    "the method's default) or only above the mask at each receiver (receiver).",
+)
 @click.option(
     "-o",
     "--output",
