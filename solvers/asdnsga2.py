@@ -106,10 +106,12 @@ class ASDNSGA2(GeneticSolver):
         """``N`` parents by the improved binary tournament (rank, then SCD)."""
         return binary_tournament(self.rng, self.options.pop_size, self.rank, self.scd)
 
-    def _crossover_kinds(self, first: NDArray[np.int64]) -> NDArray[np.str_]:
-        """SBX for first-front first parents sparse in both spaces, BLX otherwise."""
+    def _crossover_kinds(self, pairs: NDArray[np.int64]) -> NDArray[np.str_]:
+        """SBX for pairs of first-front parents sparse in both spaces (both parents, or the
+        first with ``crossover_rule="first"``), BLX otherwise."""
         o = self.options
-        return crossover_kinds(first, self.rank, self.d_dec, o.d_dec_th, self.d_obj > o.d_obj_th)
+        spread = self.d_obj > o.d_obj_th
+        return crossover_kinds(pairs, self.rank, self.d_dec, o.d_dec_th, spread, o.crossover_rule)
 
     def _survival_rule(self, X: NDArray, counts: NDArray, F: NDArray, CV: NDArray) -> SurvivalRule:
         """Fill by fronts, cut the last front by SCD (descending, ties by index)."""

@@ -42,26 +42,39 @@ __all__ = [
     "select_unique_first",
 ]
 
+CROSSOVER_RULES = ("both", "first")
+
 SurvivalRule = Callable[[NDArray[np.int64], int], NDArray[np.int64]]
 """``rule(candidates, n) -> chosen``: ``n`` survivors out of the candidate indices."""
 
 
 @dataclass(frozen=True)
 class GeneticOptions(PopulationOptions):
-    """Options of the genetic solvers: the population ones (Table II) plus BLX-alpha.
+    """Options of the genetic solvers: the population ones (Table II), BLX-alpha and the
+    crossover-type rule.
 
     Attributes
     ----------
     blx_alpha : float
         Extension factor of BLX-alpha.
+    crossover_rule : str
+        Which parents decide SBX: ``"both"`` (the method's: both parents of the pair in the
+        first front and well spread) or ``"first"`` (the first parent alone, our earlier
+        reading). With ``"both"`` the order of the parents in a pair does not matter.
     """
 
     blx_alpha: float = 0.5
+    crossover_rule: str = "both"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if real_number("blx_alpha", self.blx_alpha) < 0.0:
             raise InvalidInputError(f"blx_alpha must be >= 0, got {self.blx_alpha}")
+        if self.crossover_rule not in CROSSOVER_RULES:
+            raise InvalidInputError(
+                f"crossover_rule must be one of {', '.join(CROSSOVER_RULES)}, got "
+                f"{self.crossover_rule!r}"
+            )
 
 
 def front_crowding(
@@ -103,25 +116,32 @@ def binary_tournament(
 
 
 def crossover_kinds(
-    first: NDArray[np.int64],
+    pairs: NDArray[np.int64],
     rank: NDArray,
     d_dec: NDArray,
     d_dec_th: float,
     spread_ok: NDArray[np.bool_],
+    rule: str = "both",
 ) -> NDArray[np.str_]:
-    """Crossover type per pair: ``"sbx"`` for a well-spread first-front first parent.
+    """Crossover type per pair: ``"sbx"`` when the deciding parents are well spread in the
+    first front (both with ``rule="both"``, the first with ``"first"``), else ``"blx"``.
 
     Parameters
     ----------
-    first : ndarray of int (K,)
-        Index of each pair's first parent.
+    pairs : ndarray of int (K, 2)
+        The parents of each pair.
     rank, d_dec : ndarray (P,)
         Front index and normalized decision crowding of the population.
     d_dec_th : float
     spread_ok : ndarray of bool (P,)
         The solver's objective-space condition (ASDNSGA-II: ``d_obj > d_obj_th``).
+    rule : str
+        ``"both"`` or ``"first"`` (see :class:`GeneticOptions`).
     """
-    sbx = (rank[first] == 0) & (d_dec[first] > d_dec_th) & spread_ok[first]
+    qualifies = (rank == 0) & (d_dec > d_dec_th) & spread_ok
+    sbx = qualifies[pairs[:, 0]]
+    if rule == "both":
+        sbx = sbx & qualifies[pairs[:, 1]]
     return np.where(sbx, "sbx", "blx")
 
 
@@ -190,7 +210,7 @@ class GeneticSolver(Solver):
         t0 = time.perf_counter()
         parents = self._mating_selection()
         pairs = parents.reshape(-1, 2)
-        kinds = self._crossover_kinds(pairs[:, 0])
+        kinds = self._crossover_kinds(pairs)
         t1 = time.perf_counter()
         Xc, cc = self._vary(pairs, kinds)
         t2 = time.perf_counter()
@@ -227,8 +247,8 @@ class GeneticSolver(Solver):
         """``N`` parent indices."""
         raise NotImplementedError
 
-    def _crossover_kinds(self, first: NDArray[np.int64]) -> NDArray[np.str_]:
-        """``"sbx"`` or ``"blx"`` per pair from its first parent."""
+    def _crossover_kinds(self, pairs: NDArray[np.int64]) -> NDArray[np.str_]:
+        """``"sbx"`` or ``"blx"`` per pair (K, 2) of parent indices."""
         raise NotImplementedError
 
     def _survival_rule(self, X: NDArray, counts: NDArray, F: NDArray, CV: NDArray) -> SurvivalRule:
@@ -240,7 +260,8 @@ class GeneticSolver(Solver):
         o = self.options
         gen = self.generation + 1
         cross = crossover_triggers(o.seed, gen, len(pairs), o.p_c)
-        mut = mutation_triggers(o.seed, gen, 2 * len(pairs), self.problem.n_max + 1, o.p_m)
+        width = self.problem.n_max + 1
+        mut = mutation_triggers(o.seed, gen, 2 * len(pairs), width, o.p_m, o.mutation_rule)
         Xc, cc = variation(
             self.X,
             self.counts,

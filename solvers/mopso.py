@@ -39,7 +39,7 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
 3. **Mutation.** The run's shared triggers
    (:func:`~hapsmodel.solvers.population.mutation_triggers` for generation ``g + 1`` after ``g``
    completed ones, ``n_max + 1`` columns: column 0 the count, column ``1 + j`` block ``j``;
-   the same call as the genetic solvers make), in the order of
+   as the genetic solvers, but one trigger per particle instead of per pair), in the order of
    :func:`~hapsmodel.solvers.operators.variation`: a triggered count is mutated by
    :func:`~hapsmodel.solvers.operators.mutate_count` (dropped blocks take their velocity rows
    with them, the surviving blocks keep theirs, appended blocks start at rest), then every
@@ -308,7 +308,8 @@ class MOPSO(Solver):
         """
         o, p = self.options, self.problem
         lower, upper = self._bounds
-        mut = mutation_triggers(o.seed, self.generation + 1, len(self.counts), p.n_max + 1, o.p_m)
+        mut = mutation_triggers(o.seed, self.generation + 1, len(self.counts), p.n_max + 1, o.p_m,
+                                o.mutation_rule, group=1)  # fmt: skip
         K = len(self.counts) // 2
         none = np.zeros(K, dtype=bool)
         params = (o.eta_c, o.eta_m, 0.0, p.n_min, p.n_max)

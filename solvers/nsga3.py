@@ -24,8 +24,9 @@ Modifications, shared with the modified ASDNSGA-II (:mod:`hapsmodel.solvers.asdn
   decision crowding (ANND-based, per front) wins, then a coin flip.
 * Heuristic crossover-type assignment: objective crowding is replaced by the perpendicular
   distance ``rho`` of an individual to its nearest reference line (small = well aligned
-  with a direction of the simplex). A pair uses SBX only when its first parent is in the
-  first front, has ``d_dec > d_dec_th`` and ``rho <= rho_th``; else BLX-alpha. The
+  with a direction of the simplex). A pair uses SBX only when both its parents are in
+  the first front, have ``d_dec > d_dec_th`` and ``rho <= rho_th`` (``crossover_rule=
+  "first"``: the first parent alone); else BLX-alpha. The
   threshold adapts each generation (:func:`adaptive_threshold`): sort the *distinct*
   perpendicular distances of the current population ascending and take the
   ``floor(N / 2)``-th one (1-based; the largest one when fewer distinct values exist), so
@@ -293,11 +294,12 @@ class NSGA3(GeneticSolver):
         """``N`` parents by binary tournament (rank, then decision crowding)."""
         return binary_tournament(self.rng, self.options.pop_size, self.rank, self.d_dec)
 
-    def _crossover_kinds(self, first: NDArray[np.int64]) -> NDArray[np.str_]:
-        """SBX for first-front, decision-sparse, well-aligned first parents; BLX otherwise."""
+    def _crossover_kinds(self, pairs: NDArray[np.int64]) -> NDArray[np.str_]:
+        """SBX for pairs of first-front, decision-sparse, well-aligned parents (both, or the
+        first with ``crossover_rule="first"``); BLX otherwise."""
         o = self.options
         aligned = self.rho <= adaptive_threshold(self.rho, len(self.rho))
-        return crossover_kinds(first, self.rank, self.d_dec, o.d_dec_th, aligned)
+        return crossover_kinds(pairs, self.rank, self.d_dec, o.d_dec_th, aligned, o.crossover_rule)
 
     def _survival_rule(self, X: NDArray, counts: NDArray, F: NDArray, CV: NDArray) -> SurvivalRule:
         """Fill by fronts; fill the last front by reference-point niching."""

@@ -21,12 +21,16 @@ from hapsmodel.solvers.base import SolverOptions, real_number, whole_number
 from hapsmodel.solvers.search import SearchProblem
 
 __all__ = [
+    "MUTATION_RULES",
     "PopulationOptions",
     "crossover_triggers",
     "initial_population",
     "mutation_triggers",
     "pairwise_memory_bytes",
 ]
+
+
+MUTATION_RULES = ("pair", "variable")
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,12 @@ class PopulationOptions(SolverOptions):
         Crossover and mutation probabilities.
     eta_c, eta_m : float
         Distribution indices of SBX and polynomial mutation.
+    mutation_rule : str
+        ``"pair"`` (the method's: one trigger ``rand < p_m`` per mating pair - per particle
+        for MOPSO - then each variable of a triggered child mutates with the operator's
+        per-variable probability) or ``"variable"`` (every variable of every child triggered
+        with ``p_m`` on its own, our earlier reading, whose intensity grows with the count);
+        see :func:`mutation_triggers`.
     """
 
     generations: int = 200
@@ -52,6 +62,7 @@ class PopulationOptions(SolverOptions):
     p_m: float = 0.1
     eta_c: float = 20.0
     eta_m: float = 20.0
+    mutation_rule: str = "pair"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -64,6 +75,11 @@ class PopulationOptions(SolverOptions):
         for name in ("eta_c", "eta_m"):
             if not real_number(name, getattr(self, name)) > 0.0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.mutation_rule not in MUTATION_RULES:
+            raise InvalidInputError(
+                f"mutation_rule must be one of {', '.join(MUTATION_RULES)}, got "
+                f"{self.mutation_rule!r}"
+            )
 
 
 def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> NDArray:
@@ -71,9 +87,30 @@ def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> 
     return np.random.default_rng([int(seed), int(generation), 1]).random(n_pairs) < p_c
 
 
-def mutation_triggers(seed: int, generation: int, pop_size: int, n_max: int, p_m: float) -> NDArray:
-    """Which blocks of which children mutate in a generation, (pop_size, n_max) bool."""
-    return np.random.default_rng([int(seed), int(generation), 2]).random((pop_size, n_max)) < p_m
+def mutation_triggers(
+    seed: int,
+    generation: int,
+    pop_size: int,
+    n_max: int,
+    p_m: float,
+    rule: str = "pair",
+    group: int = 2,
+) -> NDArray:
+    """Which variables of which children mutate in a generation, (pop_size, n_max) bool
+    (column 0 the count, column ``1 + j`` block ``j``; the caller passes ``n_max`` columns).
+
+    ``rule="pair"`` (the method's): one draw ``rand < p_m`` per group of ``group``
+    consecutive children (a mating pair: 2; a MOPSO particle: 1) decides whether they
+    mutate; each variable of a triggered child then mutates with probability ``1 / n_max``,
+    the polynomial operator's per-variable probability over the encoding's variables (one
+    variable on average for a full-length child). ``rule="variable"``: every variable of
+    every child with ``p_m`` independently.
+    """
+    rng = np.random.default_rng([int(seed), int(generation), 2])
+    if rule == "variable":
+        return rng.random((pop_size, n_max)) < p_m
+    hit = np.repeat(rng.random(-(-pop_size // group)) < p_m, group)[:pop_size]
+    return hit[:, None] & (rng.random((pop_size, n_max)) < 1.0 / n_max)
 
 
 def initial_population(

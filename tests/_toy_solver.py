@@ -107,7 +107,7 @@ class ToyRandomSearch(Solver):
         fresh = lo + (hi - lo) * rng.random((size, p.n_max, p.block_dim))
         X = np.where(np.isnan(self.X[parents]), fresh, self.X[parents])
         move = mutation_triggers(
-            self.options.seed, self.generation + 1, size, p.n_max, self.options.p_m
+            self.options.seed, self.generation + 1, size, p.n_max, self.options.p_m, "variable"
         )
         X[move] += self.step_size * rng.standard_normal((int(move.sum()), p.block_dim))
         X[np.arange(p.n_max)[None, :] >= counts[:, None]] = np.nan

@@ -87,9 +87,15 @@ def test_crossover_type_rule() -> None:
     solver.rank = np.array([0, 0, 0, 1, 0, 0])
     solver.d_dec = np.array([0.9, 0.9, 0.4, 0.9, 0.6, 0.5])
     solver.d_obj = np.array([0.9, 0.3, 0.9, 0.9, 0.51, 0.9])
-    kinds = solver._crossover_kinds(np.arange(6))
-    # only first-front parents above BOTH thresholds (strictly) get SBX
+    kinds = solver._crossover_kinds(np.column_stack([np.arange(6), np.arange(6)]))
+    # only first-front parents above BOTH thresholds (strictly) qualify
     assert kinds.tolist() == ["sbx", "blx", "blx", "blx", "sbx", "blx"]
+    pairs = np.array([[0, 4], [0, 1], [1, 0], [4, 3]])
+    # the method's rule: SBX only when both parents qualify, whichever comes first
+    assert solver._crossover_kinds(pairs).tolist() == ["sbx", "blx", "blx", "blx"]
+    first = _solver(pop_size=6, crossover_rule="first")
+    first.rank, first.d_dec, first.d_obj = solver.rank, solver.d_dec, solver.d_obj
+    assert first._crossover_kinds(pairs).tolist() == ["sbx", "sbx", "blx", "sbx"]
 
 
 def test_crossover_type_follows_the_option_thresholds() -> None:
@@ -97,7 +103,8 @@ def test_crossover_type_follows_the_option_thresholds() -> None:
     solver.rank = np.zeros(4, np.int64)
     solver.d_dec = np.array([0.3, 0.3, 0.1, 1.0])
     solver.d_obj = np.array([0.9, 0.7, 0.9, 1.0])
-    assert solver._crossover_kinds(np.array([0, 1, 2, 3])).tolist() == ["sbx", "blx", "blx", "sbx"]
+    pairs = np.column_stack([np.arange(4), np.arange(4)])
+    assert solver._crossover_kinds(pairs).tolist() == ["sbx", "blx", "blx", "sbx"]
 
 
 # --------------------------------------------------------------------------- survival

@@ -155,8 +155,10 @@ def test_crossover_type_rule_uses_rank_decision_crowding_and_distance() -> None:
     solver.d_dec = np.array([0.9, 0.9, 0.4, 0.9, 0.6, 0.7])
     solver.rho = np.array([0.1, 0.5, 0.1, 0.0, 0.2, 0.3])
     # threshold: unique (0, .1, .2, .3, .5), floor(6 / 2) = 3rd -> 0.2
-    kinds = solver._crossover_kinds(np.arange(6))
+    kinds = solver._crossover_kinds(np.column_stack([np.arange(6), np.arange(6)]))
     assert kinds.tolist() == ["sbx", "blx", "blx", "blx", "sbx", "blx"]
+    pairs = np.array([[0, 4], [4, 1], [2, 0]])  # both must qualify
+    assert solver._crossover_kinds(pairs).tolist() == ["sbx", "blx", "blx"]
 
 
 def test_tournament_ties_broken_by_decision_crowding() -> None:

@@ -1,9 +1,10 @@
 """A short seeded ``hapsmodel solve`` of the demo scenario, pinned.
 
 The Pareto sets below (``hapsmodel solve scenarios/demo.h5 --generations 6 --pop-size 16
---seed 4``) were pinned again when the method's rules replaced three readings of ours: HAPS
+--seed 4``) were pinned again when the method's rules replaced five readings of ours: HAPS
 availability referenced to the region centre, first populations uniform over the cone by sky
-area, and MOPSO's archive keeping every count from its first front (the earlier pins, from
+area, MOPSO's archive keeping every count from its first front, the crossover type decided
+by both parents and one mutation trigger per pair (the earlier pins, from
 commit 2f9cdce, are in its history); a restructure, a speed-up or a new platform must
 reproduce them. Counts, evaluation
 numbers and the elite are integers and compared exactly; average PEBs and chart coordinates
@@ -26,25 +27,28 @@ DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 
 PINNED = {
     "asdnsga2": (
-        [1, 2, 3, 4, 5, 6, 8],
+        [1, 2, 3, 4, 5, 6, 7, 8],
         [
-            43.8803261987, 29.3264137804, 26.6869401197, 23.1412583411, 19.2579221687,
-            17.9939108561, 16.2672466108,
+            43.5518725503, 35.9147702594, 23.7233730349, 21.5348434398, 19.4079058766,
+            17.6347782476, 17.3067931536, 16.4566489632,
         ],
         6,
-        16.006535053866553,
+        21.48123764223586,
     ),
     "nsga3": (
-        [1, 3, 4, 5, 7, 8],
-        [43.140500386, 27.4538321797, 20.527557056, 19.8817349531, 18.7004697727, 15.3793710171],
-        8,
-        11.312812867388244,
+        [1, 2, 3, 4, 5, 6, 8],
+        [
+            45.6948664767, 28.5751652355, 24.0186468867, 22.4635125812, 19.2300679473,
+            17.3742022878, 16.5491723249,
+        ],
+        6,
+        13.180376756715631,
     ),
     "mopso": (
-        [1, 2, 3, 4, 5, 8],
-        [44.9679716964, 40.0196204661, 29.4129991931, 24.9279491073, 17.8165590399, 15.7977870974],
-        5,
-        11.661562292035224,
+        [1, 3, 4, 5, 6, 8],
+        [47.8805068883, 29.7376691547, 24.6409803997, 20.7872367241, 19.4112026863, 16.146771678],
+        8,
+        16.93759879904894,
     ),
 }  # fmt: skip
 
@@ -68,13 +72,14 @@ def test_seeded_demo_solve_reproduces_the_pinned_pareto_sets(tmp_path: Path) -> 
 
 
 ZDT1_PINNED = {
-    "asdnsga2": (40, 23.759699259609988, 15.97463729111869, 22.566387181511192),
-    "nsga3": (39, 21.12155276997302, 13.643669491348506, 23.294569396873353),
-    "mopso": (40, 17.55303685974244, 16.388243846682492, 17.615152613802284),
+    "asdnsga2": (38, 25.904071467051004, 16.545970736378067, 20.866617657066268),
+    "nsga3": (30, 18.662535603557455, 12.826211876919306, 15.692674351693793),
+    "mopso": (40, 18.07102539636076, 16.9494742934813, 17.11731655014542),
 }
-"""Seeded 12-variable ZDT1 runs (population 40, 25 generations, seed 7) written by the code
-before the solvers' sorting and operators were compiled (commit dbc8335): Pareto-set size and
-the sums of the decision variables and of each objective."""
+"""Seeded 12-variable ZDT1 runs (population 40, 25 generations, seed 7): Pareto-set size and
+the sums of the decision variables and of each objective. Pinned again with the method's
+both-parent crossover rule and one mutation trigger per pair (the earlier pins, written
+before the solvers' sorting and operators were compiled, are in commit dbc8335)."""
 
 
 def test_seeded_zdt1_runs_reproduce_the_pinned_fronts() -> None:

@@ -181,7 +181,7 @@ def test_swarm_mutation_of_the_whole_swarm_equals_particle_by_particle():
     solver.V = np.where(np.isnan(solver.X), np.nan, _velocities(solver.X))
     twin = copy.deepcopy(solver)
     touched = solver._mutate()
-    mut = mutation_triggers(2, 1, 40, 5, 0.4)
+    mut = mutation_triggers(2, 1, 40, 5, 0.4, group=1)  # MOPSO: one trigger per particle
     expected = twin._mutate_each(mut)
     assert mut[:, 0].any() and np.array_equal(touched, expected)
     for name in ("X", "V", "counts"):
@@ -192,3 +192,23 @@ def test_swarm_mutation_of_the_whole_swarm_equals_particle_by_particle():
 def _velocities(X: np.ndarray) -> np.ndarray:
     """Distinct non-zero velocities, so carried rows can be told apart."""
     return np.random.default_rng(1).normal(size=X.shape)
+
+
+def test_one_mutation_trigger_per_pair_as_in_the_method() -> None:
+    n, width, p_m = 4000, 9, 0.1
+    mut = mutation_triggers(5, 3, n, width, p_m)
+    rng = np.random.default_rng([5, 3, 2])  # the trigger stream, by hand
+    pair_hit = rng.random(n // 2) < p_m
+    per_variable = rng.random((n, width)) < 1.0 / width
+    np.testing.assert_array_equal(mut, np.repeat(pair_hit, 2)[:, None] & per_variable)
+    pairs = mut.reshape(n // 2, 2, width)
+    untriggered = ~np.repeat(pair_hit, 1)
+    assert not pairs[untriggered].any()  # an untriggered pair: neither child mutates
+    # a triggered child mutates one variable on average, whatever its length
+    assert abs(mut[np.repeat(pair_hit, 2)].sum(axis=1).mean() - 1.0) < 0.1
+    old = mutation_triggers(5, 3, n, width, p_m, rule="variable")
+    np.testing.assert_array_equal(old, np.random.default_rng([5, 3, 2]).random((n, width)) < p_m)
+    particle = mutation_triggers(5, 3, 7, width, p_m, group=1)
+    rng = np.random.default_rng([5, 3, 2])
+    hit = rng.random(7) < p_m
+    np.testing.assert_array_equal(particle, hit[:, None] & (rng.random((7, width)) < 1 / width))
