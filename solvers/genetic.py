@@ -260,8 +260,10 @@ class GeneticSolver(Solver):
         o = self.options
         gen = self.generation + 1
         cross = crossover_triggers(o.seed, gen, len(pairs), o.p_c)
-        width = self.problem.n_max + 1
-        mut = mutation_triggers(o.seed, gen, 2 * len(pairs), width, o.p_m, o.mutation_rule)
+        p = self.problem
+        fixed = p.n_min == p.n_max
+        mut = mutation_triggers(o.seed, gen, 2 * len(pairs), p.n_max + 1, o.p_m, o.mutation_rule,
+                                fixed_count=fixed)  # fmt: skip
         Xc, cc = variation(
             self.X,
             self.counts,

@@ -308,8 +308,9 @@ class MOPSO(Solver):
         """
         o, p = self.options, self.problem
         lower, upper = self._bounds
-        mut = mutation_triggers(o.seed, self.generation + 1, len(self.counts), p.n_max + 1, o.p_m,
-                                o.mutation_rule, group=1)  # fmt: skip
+        gen, fixed = self.generation + 1, p.n_min == p.n_max
+        mut = mutation_triggers(o.seed, gen, len(self.counts), p.n_max + 1, o.p_m,
+                                o.mutation_rule, group=1, fixed_count=fixed)  # fmt: skip
         K = len(self.counts) // 2
         none = np.zeros(K, dtype=bool)
         params = (o.eta_c, o.eta_m, 0.0, p.n_min, p.n_max)

@@ -95,22 +95,29 @@ def mutation_triggers(
     p_m: float,
     rule: str = "pair",
     group: int = 2,
+    fixed_count: bool = False,
 ) -> NDArray:
     """Which variables of which children mutate in a generation, (pop_size, n_max) bool
     (column 0 the count, column ``1 + j`` block ``j``; the caller passes ``n_max`` columns).
 
     ``rule="pair"`` (the method's): one draw ``rand < p_m`` per group of ``group``
     consecutive children (a mating pair: 2; a MOPSO particle: 1) decides whether they
-    mutate; each variable of a triggered child then mutates with probability ``1 / n_max``,
-    the polynomial operator's per-variable probability over the encoding's variables (one
-    variable on average for a full-length child). ``rule="variable"``: every variable of
-    every child with ``p_m`` independently.
+    mutate; each variable of a triggered child then mutates with probability ``1 / k``, the
+    polynomial operator's per-variable probability over the ``k`` mutable variables of the
+    encoding (one variable on average for a full-length child): ``k = n_max`` columns, or
+    ``n_max - 1`` with ``fixed_count`` (n_min == n_max: the count cannot mutate, column 0
+    stays False). ``rule="variable"``: every variable of every child with ``p_m``
+    independently.
     """
     rng = np.random.default_rng([int(seed), int(generation), 2])
     if rule == "variable":
         return rng.random((pop_size, n_max)) < p_m
     hit = np.repeat(rng.random(-(-pop_size // group)) < p_m, group)[:pop_size]
-    return hit[:, None] & (rng.random((pop_size, n_max)) < 1.0 / n_max)
+    mutable = n_max - 1 if fixed_count and n_max > 1 else n_max
+    out = hit[:, None] & (rng.random((pop_size, n_max)) < 1.0 / mutable)
+    if fixed_count and n_max > 1:
+        out[:, 0] = False
+    return out
 
 
 def initial_population(

@@ -72,9 +72,9 @@ def test_seeded_demo_solve_reproduces_the_pinned_pareto_sets(tmp_path: Path) -> 
 
 
 ZDT1_PINNED = {
-    "asdnsga2": (38, 25.904071467051004, 16.545970736378067, 20.866617657066268),
-    "nsga3": (30, 18.662535603557455, 12.826211876919306, 15.692674351693793),
-    "mopso": (40, 18.07102539636076, 16.9494742934813, 17.11731655014542),
+    "asdnsga2": (34, 20.827903455849157, 15.379748889197375, 16.22463712300812),
+    "nsga3": (37, 22.61530074376677, 15.917807661604012, 18.498551513167623),
+    "mopso": (40, 18.14707641211865, 16.89900816001603, 17.252845295585914),
 }
 """Seeded 12-variable ZDT1 runs (population 40, 25 generations, seed 7): Pareto-set size and
 the sums of the decision variables and of each objective. Pinned again with the method's

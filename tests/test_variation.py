@@ -212,3 +212,9 @@ def test_one_mutation_trigger_per_pair_as_in_the_method() -> None:
     rng = np.random.default_rng([5, 3, 2])
     hit = rng.random(7) < p_m
     np.testing.assert_array_equal(particle, hit[:, None] & (rng.random((7, width)) < 1 / width))
+    fixed = mutation_triggers(5, 3, 7, 2, p_m, group=1, fixed_count=True)  # one block, no count
+    rng = np.random.default_rng([5, 3, 2])
+    hit = rng.random(7) < p_m
+    rng.random((7, 2))
+    np.testing.assert_array_equal(fixed[:, 1], hit)  # a triggered particle's block mutates
+    assert not fixed[:, 0].any()
