@@ -35,7 +35,7 @@ from hapsmodel.ranging import ErrorPreset, preset
 from hapsmodel.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.region import Region
 from hapsmodel.scenario import Scenario
-from hapsmodel.snapshots import satellite_fim
+from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
 
 __all__ = ["HAPS_AVAILABILITY", "Elite", "Evaluation", "PlacementProblem", "Population"]
 
@@ -56,7 +56,10 @@ class PlacementProblem:
     errors : str or ErrorPreset, optional
         Error model; default the scenario's.
     snapshots : "worst", "all" or sequence of int
-        Epochs the objective averages over (default the scenario's worst snapshots).
+        Epochs the objective averages over (default the worst snapshots: the scenario's, or,
+        with an error preset other than the scenario's, as many worst snapshots re-selected
+        by the satellite-only PEB under that preset, as the method selects them;
+        :attr:`snapshots_reselected` says which).
     threshold_m : float, optional
         PEB threshold tau of the elite rule (default the scenario's, 18 m); a positive
         number of metres.
@@ -127,6 +130,9 @@ class PlacementProblem:
     def snapshot_indices(self) -> NDArray[np.int64]:
         """Epoch indices the objective averages over."""
         if isinstance(self.snapshots, str):
+            if self.snapshots == "worst" and self.snapshots_reselected:
+                sat_only = satellite_only_peb_per_epoch(self.day_terms)
+                return select_worst_epochs(sat_only, len(self.scenario.worst_epochs))
             if self.snapshots == "worst":
                 return np.asarray(self.scenario.worst_epochs, np.int64)
             if self.snapshots == "all":
@@ -146,6 +152,14 @@ class PlacementProblem:
                 f"snapshot indices must lie in 0..{self.scenario.epochs_unix_s.size - 1}"
             )
         return idx
+
+    @property
+    def snapshots_reselected(self) -> bool:
+        """Whether the worst snapshots are re-selected under the problem's error preset (it
+        differs from the one the scenario selected them with)."""
+        assert isinstance(self.errors, ErrorPreset)
+        different = self.errors.to_dict() != self.scenario.errors.to_dict()
+        return isinstance(self.snapshots, str) and self.snapshots == "worst" and different
 
     @cached_property
     def receivers(self) -> ReceiverSet:

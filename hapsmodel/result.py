@@ -314,6 +314,7 @@ def problem_settings(problem: PlacementProblem) -> dict[str, Any]:
         "errors": problem.errors.to_dict(),
         "snapshots": [int(i) for i in problem.snapshot_indices],
         "haps_availability": problem.haps_availability,
+        "snapshots_reselected": bool(problem.snapshots_reselected),
     }
 
 

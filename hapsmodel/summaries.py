@@ -271,6 +271,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
             "errors": problem["errors"]["name"],
             "snapshots": len(problem["snapshots"]),
             "haps_availability": problem.get("haps_availability", "receiver"),
+            "snapshots_reselected": bool(problem.get("snapshots_reselected", False)),
         },
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
@@ -300,7 +301,9 @@ def format_result_summary(s: dict[str, Any]) -> str:
         f"{s['generations']}",
         f"scenario      {s['scenario']['file']} (sha256 {s['scenario']['sha256'][:16]}...)",
         f"problem       {p['n_min']}..{p['n_max']} HAPS, tau {tau:g} m, {p['errors']} errors, "
-        f"{p['snapshots']} snapshots, HAPS available by the {p['haps_availability']} rule",
+        f"{p['snapshots']} snapshots"
+        f"{' (worst re-selected under these errors)' if p['snapshots_reselected'] else ''}, "
+        f"HAPS available by the {p['haps_availability']} rule",
         f"run           seed {s['seed']}, population {s['pop_size'] or '-'}, checkpoint every "
         f"{s['checkpoint_every']} steps",
     ]

@@ -79,3 +79,19 @@ def test_first_populations_are_uniform_over_the_cone_by_sky_area(demo) -> None:
     active = np.arange(X.shape[1])[None, :] < counts[:, None]
     on_boundary = np.hypot(X[active][:, 0], X[active][:, 1]) >= 1.0 - 1e-12
     assert on_boundary.mean() < 1e-3  # a clipped box put about 21 % there
+
+
+def test_worst_snapshots_are_reselected_under_another_error_preset(demo) -> None:
+    own = hm.PlacementProblem(demo)
+    assert not own.snapshots_reselected
+    np.testing.assert_array_equal(own.snapshot_indices, demo.worst_epochs)
+    other = next(p for p in ("extreme_nlos", "low_end_receiver") if p != demo.errors.name)
+    prob = hm.PlacementProblem(demo, errors=other)
+    assert prob.snapshots_reselected
+    sat_only = hm.day_statistics(prob, np.zeros((0, 3))).per_epoch_m  # under that preset
+    k = len(demo.worst_epochs)
+    expected = np.argsort(-sat_only, kind="stable")[:k]
+    np.testing.assert_array_equal(prob.snapshot_indices, expected)
+    assert np.min(sat_only[prob.snapshot_indices]) >= np.max(np.delete(sat_only, expected))
+    fixed = hm.PlacementProblem(demo, errors=other, snapshots=list(demo.worst_epochs))
+    assert not fixed.snapshots_reselected  # explicit snapshots are kept as given
