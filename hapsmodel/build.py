@@ -88,10 +88,12 @@ def _place_receivers(spec: BuildSpec, city: City) -> tuple[NDArray, dict[str, An
     return enu, info
 
 
-def _mask_key(mesh: CityMeshData, rx_enu: NDArray) -> str:
+def _mask_key(mesh: CityMeshData, rx_enu: NDArray, sub_azimuths: int) -> str:
     digest = hashlib.sha256()
     for array in (mesh.vertices_enu_m, mesh.faces, mesh.building_top_m, rx_enu):
         digest.update(np.ascontiguousarray(array).tobytes())
+    if sub_azimuths != visibility.DEFAULT_SUB_AZIMUTHS:  # keys of default builds unchanged
+        digest.update(f"sub_azimuths={sub_azimuths}".encode())
     return digest.hexdigest()
 
 
@@ -149,14 +151,15 @@ class _CityTracer:
     """The city mesh, sent to each worker once, and its ray tracer, built there on first use
     and kept with it (an Embree scene does not pickle: only the mesh travels)."""
 
-    def __init__(self, mesh: CityMeshData, threads: int) -> None:
+    def __init__(self, mesh: CityMeshData, threads: int, sub_azimuths: int = 10) -> None:
         self.mesh = mesh
         self.threads = threads
+        self.sub_azimuths = sub_azimuths
         self._tracer: visibility.RayTracer | None = None
         self._lock = threading.Lock()  # a Dask worker may run several chunks at once
 
-    def __reduce__(self) -> tuple[type, tuple[CityMeshData, int]]:
-        return type(self), (self.mesh, self.threads)
+    def __reduce__(self) -> tuple[type, tuple[CityMeshData, int, int]]:
+        return type(self), (self.mesh, self.threads, self.sub_azimuths)
 
     def tracer(self) -> visibility.RayTracer:
         with self._lock:
@@ -167,7 +170,7 @@ class _CityTracer:
 
 def _trace_chunk(rx_enu: NDArray, city: _CityTracer) -> NDArray[np.float64]:
     """Skyline masks of one chunk of receivers (a task of :func:`trace_masks`)."""
-    return visibility.skyline_masks(city.mesh, rx_enu, tracer=city.tracer())
+    return visibility.skyline_masks(city.mesh, rx_enu, city.sub_azimuths, tracer=city.tracer())
 
 
 def trace_masks(
@@ -176,6 +179,7 @@ def trace_masks(
     progress: ProgressFn | None = None,
     checkpoint: Path | None = None,
     executor: Executor | None = None,
+    sub_azimuths: int = 10,
 ) -> NDArray[np.float64]:
     """Skyline masks of all receivers, resumable through an optional checkpoint file.
 
@@ -192,14 +196,17 @@ def trace_masks(
         Traces the chunks of receivers not yet done (``_MASK_CHUNK`` each): the mesh is
         scattered once, each worker builds its tracer once, and the masks come back in chunk
         order, so they are those of the default, in-process trace, bit for bit.
+    sub_azimuths : int
+        Directions traced per 1-degree bin (see :func:`hapsmodel.visibility.skyline_masks`).
     """
-    key = _mask_key(mesh, rx_enu)
+    key = _mask_key(mesh, rx_enu, sub_azimuths)
     masks, done = _resumed(checkpoint, key, len(rx_enu))
     if progress is not None:
         progress("ray tracing skyline masks", done, len(rx_enu))
     executor = executor or InProcess()
     # alone, the tracer casts on two threads; beside other workers, each casts on one
-    city = executor.scatter(_CityTracer(mesh, threads=2 if executor.workers == 1 else 1))
+    threads = 2 if executor.workers == 1 else 1
+    city = executor.scatter(_CityTracer(mesh, threads=threads, sub_azimuths=sub_azimuths))
     starts = range(done, len(rx_enu), _MASK_CHUNK)
     chunks = (rx_enu[start : start + _MASK_CHUNK] for start in starts)
     with closing(executor.map(_trace_chunk, chunks, city)) as traced:
@@ -269,7 +276,7 @@ def build_scenario(
     mesh = city.mesh()
     rx_enu, rx_info = _place_receivers(spec, city)
     # rounded to float32 as stored in scenario.h5, so the built and the loaded scenario agree
-    skyline = trace_masks(mesh, rx_enu, progress, checkpoint, executor)
+    skyline = trace_masks(mesh, rx_enu, progress, checkpoint, executor, spec.skyline_sub_azimuths)
     skyline = skyline.astype(np.float32).astype(float)
     rx_lla = receivers.enu_to_lla(city, rx_enu)
     rx_ecef = geodesy.lla_to_ecef(rx_lla[:, 0], rx_lla[:, 1], rx_lla[:, 2])

@@ -54,6 +54,7 @@ _SECTIONS: dict[str, dict[str, str]] = {
         "grid_spacing_m": "grid_spacing_m",
         "street_spacing_m": "street_spacing_m",
         "antenna_height_m": "antenna_height_m",
+        "skyline_sub_azimuths": "skyline_sub_azimuths",
         "extent_m": "receiver_extent_m",
         "sites": "sites",
         "lat_column": "site_lat_column",
@@ -79,7 +80,7 @@ _OPTIONS = {
     for name in (
         "name buildings height_field height_unit base_field base_unit osm synthetic center seed "
         "city_extent_m receivers grid_spacing_m receiver_extent_m antenna_height_m sites tle "
-        "nominal_gps start errors skyline_threshold_deg"
+        "nominal_gps start errors skyline_threshold_deg skyline_sub_azimuths"
     ).split()
 } | {"n_worst": "--worst"}
 
@@ -134,6 +135,7 @@ class BuildSpec:
     grid_spacing_m: float = 5.0
     street_spacing_m: float | None = None
     antenna_height_m: float = 1.5
+    skyline_sub_azimuths: int = 10
     receiver_extent_m: float | None = None
     sites: str | None = None
     site_lat_column: str = "lat"
@@ -227,6 +229,12 @@ class BuildSpec:
             raise InvalidInputError(
                 f"the antenna height must be a finite number >= 0 m, got "
                 f"{self.antenna_height_m} ({_spelling('antenna_height_m')}); e.g. 1.5"
+            )
+        if self.skyline_sub_azimuths < 1:
+            raise InvalidInputError(
+                f"skyline_sub_azimuths must be >= 1 (directions traced per 1-degree bin), got "
+                f"{self.skyline_sub_azimuths} ({_spelling('skyline_sub_azimuths')}); 1 traces "
+                "one direction per degree as the method does, 10 is the default"
             )
 
     def _check_orbits(self) -> None:

@@ -35,6 +35,7 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.scenario import CityMeshData
 
 __all__ = [
+    "DEFAULT_SUB_AZIMUTHS",
     "N_AZIMUTH_BINS",
     "RayTracer",
     "azimuth_bin",
@@ -172,6 +173,11 @@ def _check_receivers(receivers_enu_m: ArrayLike) -> NDArray[np.float64]:
     return rx
 
 
+DEFAULT_SUB_AZIMUTHS = 10
+"""Directions traced per bin by default: conservative at building corners, where a single
+direction per degree can miss a corner that rises inside the bin."""
+
+
 def _sub_azimuths_deg(sub_azimuths: int) -> NDArray[np.float64]:
     if sub_azimuths < 1:
         raise InvalidInputError(f"sub_azimuths must be >= 1, got {sub_azimuths}")
@@ -199,7 +205,7 @@ def _chunk_masks(tracer: RayTracer, rx: NDArray, offsets_deg: NDArray) -> NDArra
 def skyline_masks(
     mesh: CityMeshData,
     receivers_enu_m: ArrayLike,
-    sub_azimuths: int = 10,
+    sub_azimuths: int = DEFAULT_SUB_AZIMUTHS,
     chunk_receivers: int = 200,
     progress: Callable[[int], None] | None = None,
     tracer: RayTracer | None = None,
@@ -213,7 +219,8 @@ def skyline_masks(
     receivers_enu_m : array_like, shape (N, 3)
         Receiver antenna positions in the mesh's ENU frame, outside every building.
     sub_azimuths : int
-        Directions traced per 1-degree bin (the bin value is their maximum).
+        Directions traced per 1-degree bin (the bin value is their maximum); 1 traces the
+        bin's centre only, one direction per degree as the method does.
     chunk_receivers : int
         Receivers traced per batch (memory use grows with it).
     progress : callable, optional

@@ -153,6 +153,21 @@ def test_interrupted_tracing_resumes_from_its_checkpoint(
     np.testing.assert_array_equal(resumed, build.trace_masks(demo.city, rx_enu))
 
 
+def test_one_direction_masks_are_a_recorded_build_setting(demo: Scenario, tmp_path: Path) -> None:
+    spec = replace(load_spec(DEMO_SPEC), skyline_sub_azimuths=1)
+    one = build.build_scenario(spec)
+    assert '"skyline_sub_azimuths": 1' in one.metadata["build_spec_json"]
+    rx_enu = geodesy.ecef_to_enu(demo.receivers_ecef_m[:50], demo.city.origin_lla)
+    direct = visibility.skyline_masks(demo.city, rx_enu, sub_azimuths=1)
+    assert_close("skyline", one.skyline_el_deg[:50].astype(np.float32), direct.astype(np.float32))
+    assert np.abs(one.skyline_el_deg - demo.skyline_el_deg).max() > 0.5  # the setting acts
+    # a checkpoint of 10-direction masks is not resumed into a 1-direction trace
+    checkpoint = tmp_path / "masks.npz"
+    build._save_checkpoint(checkpoint, build._mask_key(demo.city, rx_enu, 10), direct * 0, 50)
+    resumed = build.trace_masks(demo.city, rx_enu, checkpoint=checkpoint, sub_azimuths=1)
+    np.testing.assert_array_equal(resumed, direct)
+
+
 def test_a_damaged_checkpoint_is_traced_again(demo: Scenario, tmp_path: Path) -> None:
     rx_enu = geodesy.ecef_to_enu(demo.receivers_ecef_m[:20], demo.city.origin_lla)
     expected = build.trace_masks(demo.city, rx_enu)

@@ -120,3 +120,25 @@ def test_bad_receivers_raise() -> None:
     mesh = _mesh([shapely.box(0, 0, 1, 1)], [10.0])
     with pytest.raises(InvalidInputError, match=r"\(N, 3\)"):
         v.skyline_masks(mesh, np.zeros((3, 2)))
+
+
+def test_one_direction_per_degree_equals_brute_force_rays_at_integer_azimuths() -> None:
+    ell = shapely.Polygon([(-40, -40), (-10, -40), (-10, -30), (-30, -30), (-30, 10)])
+    polys = [shapely.box(10.0, -15.0, 30.0, 15.0), shapely.box(-25.0, 12.0, -5.0, 40.0), ell]
+    tops = [50.0, 120.0, 45.0]
+    mesh = _mesh(polys, tops)
+    rx = np.array([[0.0, 0.0, 1.5], [-20.0, -25.0, 1.5]])
+    one = v.skyline_masks(mesh, rx, sub_azimuths=1)
+    ten = v.skyline_masks(mesh, rx)
+    assert np.any(np.abs(one - ten) > 0.5)  # at corners the bin maximum is higher
+    step = 0.01
+    el = np.radians(np.arange(0.5 * step, 90.0, step))
+    az = np.radians(np.arange(360.0))
+    directions = v.geodesy.enu_unit_vector(np.repeat(az, el.size), np.tile(el, az.size))
+    tracer = v.RayTracer(mesh)
+    for i, origin in enumerate(rx):
+        blocked = tracer.occluded(np.broadcast_to(origin, directions.shape), directions)
+        blocked = blocked.reshape(az.size, el.size)
+        top = np.where(blocked.any(axis=1), el.size - np.argmax(blocked[:, ::-1], axis=1), 0)
+        np.testing.assert_allclose(one[i], top * step, atol=step)  # the ray cast, per degree
+        np.testing.assert_allclose(one[i], _closed_form(polys, tops, origin, sub=1), atol=0.01)

@@ -78,6 +78,12 @@ _BUILD_OPTIONS = [
         help="Only place receivers in a square of this side around --center.",
     ),
     click.option("--antenna-height-m", type=float, help="Antenna above ground (default 1.5)."),
+    click.option(
+        "--skyline-sub-azimuths",
+        type=int,
+        help="Directions traced per 1-degree mask bin (default 10; 1 = the method's one per "
+        "degree).",
+    ),
     click.option("--sites", type=click.Path(dir_okay=False), help="CSV of receiver sites."),
     click.option("--tle", type=click.Path(dir_okay=False), help="GPS TLE file."),
     click.option(
