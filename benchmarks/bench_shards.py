@@ -1,7 +1,7 @@
 """Benchmark: the objective with the ROI receivers in shards on Dask, against one call.
 
-Builds the Wall Street scenario (``../shared/data``) and, for a city-scale ROI, repeats its 935
-ROI receivers (their satellite terms, positions and masks) ``--replicate`` times (20: 18,700
+Builds the Wall Street scenario (``../shared/data``) and, for a city-scale ROI, repeats its ROI
+receivers (their satellite terms, positions and masks) ``--replicate`` times (20: about 19,000
 receivers x 10 worst snapshots; the cost per receiver-snapshot is that of real receivers).
 One population of 100 random configurations (1 to 8 HAPS) is evaluated:
 

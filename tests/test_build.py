@@ -321,8 +321,16 @@ def test_wall_street_from_nyc_footprints_and_tles(shared_data: Path) -> None:
     scn = build.build_scenario(load_spec(REPO / "scenarios" / "wallstreet.toml"))
     assert len(scn.sat_names) == 32 and scn.epochs_unix_s.size == 97
     assert scn.city.building_top_m.size == 650
-    assert 800 <= scn.n_receivers <= 1100 and scn.roi.sum() >= 0.9 * scn.n_receivers
-    assert abs(scn.center_lla[0] - 40.7066) < 0.001 and abs(scn.center_lla[1] + 74.0105) < 0.001
+    # receivers over the whole crop; the ROI rule keeps about a third, the method's size
+    assert 2500 <= scn.n_receivers <= 3500 and 900 <= scn.roi.sum() <= 1000
+    mean_skyline = scn.skyline_el_deg.mean(axis=1)
+    np.testing.assert_array_equal(scn.roi, mean_skyline > scn.settings.skyline_threshold_deg)
+    # the region centre is the ROI's centroid (pyproj on the mean ECEF), a few hundred m from
+    # the crop's centre on Wall Street
+    to_lla = pyproj.Transformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)
+    lon, lat, _ = to_lla.transform(*scn.receivers_ecef_m[scn.roi].mean(axis=0))
+    np.testing.assert_allclose(scn.center_lla[:2], [lat, lon], atol=1e-9)
+    assert abs(scn.center_lla[0] - 40.7066) < 0.005 and abs(scn.center_lla[1] + 74.0105) < 0.005
     assert 20.0 < scn.sat_only_peb_m.min() and np.isfinite(scn.sat_only_peb_m).all()
 
 
