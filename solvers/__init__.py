@@ -9,7 +9,15 @@ the genetic template (:mod:`~hapsmodel.solvers.genetic`), the solvers, and the r
 """
 
 from hapsmodel.result import Checkpoint
-from hapsmodel.solvers import asdnsga2, greedy, mopso, nsga3, sdp  # noqa: F401 - registers solvers
+from hapsmodel.solvers import (  # noqa: F401 - registers solvers
+    asdnsga2,
+    baselines_platypus,
+    baselines_pymoo,
+    greedy,
+    mopso,
+    nsga3,
+    sdp,
+)
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.registry import SolverInfo, available_solvers, register, solver_info
 from hapsmodel.solvers.run import DEFAULT_SOLVERS, run, solve
