@@ -22,7 +22,7 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number
 from hapsmodel.solvers.crowding import front_measures
 from hapsmodel.solvers.population import (
-    PopulationOptions,
+    TriggeredOptions,
     crossover_triggers,
     initial_population,
     mutation_triggers,
@@ -49,7 +49,7 @@ SurvivalRule = Callable[[NDArray[np.int64], int], NDArray[np.int64]]
 
 
 @dataclass(frozen=True)
-class GeneticOptions(PopulationOptions):
+class GeneticOptions(TriggeredOptions):
     """Options of the genetic solvers: the population ones (Table II), BLX-alpha and the
     crossover-type rule.
 

@@ -97,7 +97,7 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.operators import mutate_count, polynomial_mutation
 from hapsmodel.solvers.population import (
-    PopulationOptions,
+    TriggeredOptions,
     initial_population,
     mutation_triggers,
     pairwise_memory_bytes,
@@ -118,7 +118,7 @@ __all__ = ["MOPSO", "MOPSOOptions"]
 
 
 @dataclass(frozen=True)
-class MOPSOOptions(PopulationOptions):
+class MOPSOOptions(TriggeredOptions):
     """MOPSO options: the population ones (Table II) plus the swarm coefficients.
 
     Attributes

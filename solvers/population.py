@@ -23,6 +23,7 @@ from hapsmodel.solvers.search import SearchProblem
 __all__ = [
     "MUTATION_RULES",
     "PopulationOptions",
+    "TriggeredOptions",
     "crossover_triggers",
     "initial_population",
     "mutation_triggers",
@@ -48,12 +49,6 @@ class PopulationOptions(SolverOptions):
         Crossover and mutation probabilities.
     eta_c, eta_m : float
         Distribution indices of SBX and polynomial mutation.
-    mutation_rule : str
-        ``"pair"`` (the method's: one trigger ``rand < p_m`` per mating pair - per particle
-        for MOPSO - then each variable of a triggered child mutates with the operator's
-        per-variable probability) or ``"variable"`` (every variable of every child triggered
-        with ``p_m`` on its own, our earlier reading, whose intensity grows with the count);
-        see :func:`mutation_triggers`.
     """
 
     generations: int = 200
@@ -62,7 +57,6 @@ class PopulationOptions(SolverOptions):
     p_m: float = 0.1
     eta_c: float = 20.0
     eta_m: float = 20.0
-    mutation_rule: str = "pair"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -75,6 +69,27 @@ class PopulationOptions(SolverOptions):
         for name in ("eta_c", "eta_m"):
             if not real_number(name, getattr(self, name)) > 0.0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class TriggeredOptions(PopulationOptions):
+    """Options of the solvers that draw the run's shared mutation triggers (the genetic ones
+    and MOPSO; library baselines mutate by their own rules).
+
+    Attributes
+    ----------
+    mutation_rule : str
+        ``"pair"`` (the method's: one trigger ``rand < p_m`` per mating pair - per particle
+        for MOPSO - then each variable of a triggered child mutates with the operator's
+        per-variable probability) or ``"variable"`` (every variable of every child triggered
+        with ``p_m`` on its own, our earlier reading, whose intensity grows with the count);
+        see :func:`mutation_triggers`.
+    """
+
+    mutation_rule: str = "pair"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
         if self.mutation_rule not in MUTATION_RULES:
             raise InvalidInputError(
                 f"mutation_rule must be one of {', '.join(MUTATION_RULES)}, got "

@@ -36,7 +36,6 @@ environmental selection) and ``variation_s`` (mating, crossover, mutation, repai
 from __future__ import annotations
 
 import os
-import platform
 import time
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
@@ -44,7 +43,6 @@ from typing import Any
 
 import numpy as np
 
-from hapsmodel._version import __version__
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.result import Checkpoint, FinalPopulation, Result
@@ -59,6 +57,7 @@ from hapsmodel.solvers.base import (
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
 from hapsmodel.solvers.search import SearchProblem, as_search_problem
+from hapsmodel.versions import versions
 
 __all__ = [
     "DEFAULT_SOLVERS",
@@ -81,20 +80,6 @@ FAIR_OPTIONS: tuple[str, ...] = ("seed", "pop_size", "generations", "max_evaluat
 
 StepCallback = Callable[[Solver, dict[str, Any]], None]
 """``on_step(solver, history_entry)`` after every step of every solver."""
-
-
-def versions() -> dict[str, str]:
-    """Versions recorded in every result."""
-    import casadi
-    import numba
-
-    return {
-        "hapsmodel": __version__,
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "casadi": casadi.__version__,
-        "python": platform.python_version(),
-    }
 
 
 def solver_options(
