@@ -1,13 +1,19 @@
 """Batches of independent solver runs on an executor, e.g. a solver x seed comparison matrix.
 
-A :class:`RunJob` names one run: the solver, its options (the seed among them) and the
-problem's settings (HAPS count bounds, error preset, PEB threshold). :func:`run_batch` checks
-every job before any work starts, scatters the scenario to the executor's workers once, runs
-each job as one task - the worker builds the :class:`~hapsmodel.problem.PlacementProblem` from
-the scenario and the settings and calls :func:`hapsmodel.solvers.run.run` with that one
-solver - and returns the results in job order. A job's result is the one ``run`` gives in this
-process for the same problem and options, bit for bit, whatever the backend and the worker
-count (tested).
+A :class:`RunJob` names one run: the solver, its options (the seed among them), the scenario
+it runs on (an index into the batch's scenarios) and the problem's settings (HAPS count bounds,
+error preset, PEB threshold). :func:`run_batch` checks every job before any work starts,
+scatters each scenario to the executor's workers once, runs each job as one task - the worker
+builds the :class:`~hapsmodel.problem.PlacementProblem` from its scenario and the settings and
+calls :func:`hapsmodel.solvers.run.run` with that one solver - and returns the results in job
+order. A job's result is the one ``run`` gives in this process for the same problem and
+options, bit for bit, whatever the backend and the worker count (tested).
+
+With ``capture_errors=True`` a job that raises inside its task (a solver that finds no
+feasible rounding, a grid without an allowed point, any other exception) gives a
+:class:`JobFailure` in its place and the other jobs go on; without it the first such error
+reaches the caller. Errors of the executor itself (a worker process that died) always reach
+the caller. Every worker holds every scenario of the batch.
 
 User constraints are Python callables and do not travel to other processes: a batch solves the
 scenario's problem with the built-in constraints (elevation mask, altitude band).
@@ -19,13 +25,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import Result
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers.run import run, solver_options
 
-__all__ = ["RunJob", "run_batch"]
+__all__ = ["JobFailure", "RunJob", "run_batch"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +51,8 @@ class RunJob:
         Error-model preset; None: the scenario's.
     threshold_m : float or None
         PEB threshold of the elite rule; None: the scenario's.
+    scenario : int
+        Index of the job's scenario among those given to :func:`run_batch` (0: the first).
     """
 
     solver: str
@@ -51,6 +60,7 @@ class RunJob:
     n_haps: tuple[int | None, int | None] | None = None
     errors: str | None = None
     threshold_m: float | None = None
+    scenario: int = 0
 
     def problem(self, scenario: Scenario) -> PlacementProblem:
         """The job's placement problem over ``scenario``."""
@@ -59,32 +69,91 @@ class RunJob:
         )
 
 
+@dataclass(frozen=True)
+class JobFailure:
+    """What a job that raised gives instead of a Result (``run_batch(capture_errors=True)``).
+
+    Attributes
+    ----------
+    error : str
+        The exception's type name, e.g. ``"InvalidInputError"``.
+    message : str
+        Its message.
+    """
+
+    error: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.error}: {self.message}"
+
+
 def run_batch(
-    scenario: Scenario,
+    scenarios: Scenario | Sequence[Scenario],
     jobs: Sequence[RunJob],
     executor: Executor | None = None,
-    on_done: Callable[[int, Result], None] | None = None,
-) -> list[Result]:
-    """Run every job (see the module notes); ``on_done(index, result)`` as each one arrives,
+    on_done: Callable[[int, Result | JobFailure], None] | None = None,
+    *,
+    capture_errors: bool = False,
+) -> list[Result | JobFailure]:
+    """Run every job (see the module notes); ``on_done(index, outcome)`` as each one arrives,
     in job order.
+
+    Parameters
+    ----------
+    scenarios : Scenario or sequence of Scenario
+        The scenarios the jobs run on (``RunJob.scenario`` indexes them).
+    jobs : sequence of RunJob
+    executor : Executor, optional
+        Where the jobs run (this process by default).
+    on_done : callable, optional
+        Called with the job's index and its Result (or JobFailure) as each job arrives.
+    capture_errors : bool
+        Give a :class:`JobFailure` for a job that raises instead of raising.
+
+    Returns
+    -------
+    list of Result or JobFailure
+        In job order; JobFailure only with ``capture_errors``.
 
     Raises
     ------
     InvalidInputError
-        Before any work, for an unknown solver, a bad option or bad problem settings.
+        Before any work, for an unknown solver, a bad option, bad problem settings or a
+        scenario index out of range.
     """
+    scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    if not scenarios:
+        raise InvalidInputError("run_batch needs at least one scenario")
     for job in jobs:
-        job.problem(scenario)
+        index = job.scenario
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(scenarios):
+            raise InvalidInputError(
+                f"job {job.solver!r} names scenario {job.scenario!r}, but the batch has "
+                f"{len(scenarios)}; give an index in 0..{len(scenarios) - 1}"
+            )
+        job.problem(scenarios[job.scenario])
         solver_options([job.solver], {job.solver: job.options})
     executor = InProcess() if executor is None else executor
-    results: list[Result] = []
-    for index, result in enumerate(executor.map(_run_job, jobs, executor.scatter(scenario))):
-        results.append(result)
+    task = _run_job_captured if capture_errors else _run_job
+    shared = [executor.scatter(scenario) for scenario in scenarios]
+    outcomes: list[Result | JobFailure] = []
+    for index, outcome in enumerate(executor.map(task, jobs, *shared)):
+        outcomes.append(outcome)
         if on_done is not None:
-            on_done(index, result)
-    return results
+            on_done(index, outcome)
+    return outcomes
 
 
-def _run_job(job: RunJob, scenario: Scenario) -> Result:
+def _run_job(job: RunJob, *scenarios: Scenario) -> Result:
     """One job's result (a task of the executor)."""
-    return run(job.problem(scenario), [job.solver], {job.solver: job.options})[job.solver]
+    problem = job.problem(scenarios[job.scenario])
+    return run(problem, [job.solver], {job.solver: job.options})[job.solver]
+
+
+def _run_job_captured(job: RunJob, *scenarios: Scenario) -> Result | JobFailure:
+    """One job's result, or what it raised (a task of the executor)."""
+    try:
+        return _run_job(job, *scenarios)
+    except Exception as err:  # any failure of this one run; the batch goes on
+        return JobFailure(type(err).__name__, str(err))

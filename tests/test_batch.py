@@ -1,16 +1,19 @@
 """Batches of independent solver runs: each job's result equals a direct run, bit for bit, in
-this process, on 2 local processes and on a 2-worker Dask LocalCluster; bad jobs are refused
-before any work."""
+this process, on 2 local processes and on a 2-worker Dask LocalCluster, with jobs on two
+scenarios in one batch; a job that fails inside its task is captured (its error, in its place)
+while the others finish; bad jobs are refused before any work."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
 
 import hapsmodel as hm
-from hapsmodel.exceptions import HapsmodelError
+from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import make_executor
-from hapsmodel.solvers.batch import RunJob, run_batch
+from hapsmodel.solvers.batch import JobFailure, RunJob, run_batch
 from hapsmodel.solvers.run import run
 
 SMALL = {"generations": 3, "pop_size": 12}
@@ -19,7 +22,18 @@ JOBS = [
     RunJob("asdnsga2", {**SMALL, "seed": 1}, n_haps=(1, 3)),
     RunJob("mopso", {**SMALL, "seed": 0}, n_haps=(1, 3), threshold_m=25.0),
     RunJob("greedy", {"az_step_deg": 45.0, "el_step_deg": 20.0}, n_haps=(1, 2)),
+    RunJob("nsga3", {**SMALL, "seed": 2}, scenario=1),
 ]
+# 2 azimuths x 1 elevation x 2 altitudes: fewer grid candidates than the 5 HAPS to place, which
+# the SDP solver finds only once it runs (the options themselves are valid)
+TOO_COARSE = {"coarse_az_step_deg": 180.0, "coarse_el_step_deg": 80.0}
+
+
+@pytest.fixture(scope="module")
+def scenarios(demo) -> list[hm.Scenario]:
+    """The demo scenario and a second one: the same city with 2..4 HAPS and tau 30 m."""
+    settings = dataclasses.replace(demo.settings, n_min=2, n_max=4, peb_threshold_m=30.0)
+    return [demo, dataclasses.replace(demo, settings=settings)]
 
 
 def _same(a: hm.Result, b: hm.Result) -> None:
@@ -29,33 +43,79 @@ def _same(a: hm.Result, b: hm.Result) -> None:
 
 
 @pytest.fixture(scope="module")
-def direct(demo) -> list[hm.Result]:
-    return [run(job.problem(demo), [job.solver], {job.solver: job.options})[job.solver]
-            for job in JOBS]  # fmt: skip
+def direct(scenarios) -> list[hm.Result]:
+    return [run(job.problem(scenarios[job.scenario]), [job.solver], {job.solver: job.options})
+            [job.solver] for job in JOBS]  # fmt: skip
 
 
-def test_a_batch_in_this_process_equals_direct_runs(demo, direct) -> None:
+def test_a_batch_in_this_process_equals_direct_runs(scenarios, direct) -> None:
     seen: list[int] = []
-    results = run_batch(demo, JOBS, on_done=lambda i, _: seen.append(i))
-    assert seen == [0, 1, 2, 3]
+    results = run_batch(scenarios, JOBS, on_done=lambda i, _: seen.append(i))
+    assert seen == [0, 1, 2, 3, 4]
     for result, expected in zip(results, direct, strict=True):
         _same(result, expected)
     assert not np.array_equal(results[0].F, results[1].F)  # the seeds matter
     assert results[2].elite is not None
+    # the last job ran on the second scenario's problem: counts 2..4, not the demo's 1..8
+    assert set(results[4].counts) <= {2, 3, 4} and results[4].counts.min() >= 2
+
+
+def test_one_scenario_may_be_given_alone(demo, direct) -> None:
+    results = run_batch(demo, JOBS[:2])
+    for result, expected in zip(results, direct[:2], strict=True):
+        _same(result, expected)
 
 
 @pytest.mark.parametrize("backend", [{"workers": 2, "backend": "processes"}, {"workers": 2}])
-def test_a_batch_is_identical_on_every_backend(demo, direct, backend) -> None:
+def test_a_batch_is_identical_on_every_backend(scenarios, direct, backend) -> None:
     with make_executor(**backend) as executor:
-        results = run_batch(demo, JOBS, executor)
+        results = run_batch(scenarios, JOBS, executor)
     for result, expected in zip(results, direct, strict=True):
         _same(result, expected)
 
 
-def test_bad_jobs_are_refused_before_any_work(demo) -> None:
+@pytest.mark.parametrize("backend", [None, {"workers": 2, "backend": "processes"}])
+def test_a_failing_job_is_captured_and_the_others_finish(scenarios, direct, backend) -> None:
+    failing = RunJob("sdp", TOO_COARSE, n_haps=(1, 5))
+    jobs = [JOBS[0], failing, JOBS[4]]
+    seen: list[tuple[int, str]] = []
+
+    def on_done(index: int, outcome: hm.Result | JobFailure) -> None:
+        seen.append((index, type(outcome).__name__))
+
+    if backend is None:
+        outcomes = run_batch(scenarios, jobs, on_done=on_done, capture_errors=True)
+    else:
+        with make_executor(**backend) as executor:
+            outcomes = run_batch(scenarios, jobs, executor, on_done, capture_errors=True)
+    assert seen == [(0, "Result"), (1, "JobFailure"), (2, "Result")]
+    _same(outcomes[0], direct[0])
+    _same(outcomes[2], direct[4])
+    failure = outcomes[1]
+    assert isinstance(failure, JobFailure) and failure.error == "InvalidInputError"
+    assert failure.message.startswith("4 of the 4 grid candidates")
+    assert str(failure) == f"InvalidInputError: {failure.message}"
+    assert "fewer than the 5 HAPS to place" in failure.message
+
+
+def test_without_capture_the_first_failure_reaches_the_caller(scenarios) -> None:
+    seen: list[int] = []
+    jobs = [JOBS[0], RunJob("sdp", TOO_COARSE, n_haps=(1, 5)), JOBS[1]]
+    with pytest.raises(InvalidInputError, match="fewer than the 5 HAPS"):
+        run_batch(scenarios, jobs, on_done=lambda i, _: seen.append(i))
+    assert seen == [0]
+
+
+def test_bad_jobs_are_refused_before_any_work(scenarios) -> None:
     ran: list[int] = []
     for bad in (RunJob("nosuch"), RunJob("asdnsga2", {"popsize": 10}),
-                RunJob("asdnsga2", n_haps=(3, 1)), RunJob("mopso", errors="nosuch")):  # fmt: skip
+                RunJob("asdnsga2", n_haps=(3, 1)), RunJob("mopso", errors="nosuch"),
+                RunJob("mopso", scenario=2), RunJob("mopso", scenario=-1),
+                RunJob("mopso", scenario=True)):  # fmt: skip
         with pytest.raises(HapsmodelError):
-            run_batch(demo, [JOBS[0], bad], on_done=lambda i, _: ran.append(i))
+            run_batch(scenarios, [JOBS[0], bad], on_done=lambda i, _: ran.append(i))
+    with pytest.raises(InvalidInputError, match=r"the batch has 2; give an index in 0\.\.1"):
+        run_batch(scenarios, [RunJob("mopso", scenario=2)])
+    with pytest.raises(InvalidInputError, match="at least one scenario"):
+        run_batch([], [JOBS[0]])
     assert ran == []

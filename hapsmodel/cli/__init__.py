@@ -15,6 +15,7 @@ import click
 
 from hapsmodel._version import __version__
 from hapsmodel.cli.build import build
+from hapsmodel.cli.compare import compare
 from hapsmodel.cli.evaluate import evaluate
 from hapsmodel.cli.info import info
 from hapsmodel.cli.solve import solve
@@ -30,11 +31,12 @@ def cli() -> None:
     over a real city.
 
     Build a scenario once (city, receivers, skyline masks, GPS orbits, error models), then
-    solve for how many HAPS to fly and where, and evaluate configurations over a day.
+    solve for how many HAPS to fly and where, evaluate configurations over a day, and compare
+    solvers over scenarios, error presets and seeds.
     """
 
 
-for _command in (build, info, evaluate, solve):
+for _command in (build, info, evaluate, solve, compare):
     cli.add_command(_command)
 
 

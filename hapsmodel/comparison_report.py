@@ -1,0 +1,225 @@
+"""The tables of a solver comparison: ``summary.csv`` (one figure per row) and ``summary.md``.
+
+Both are made from :func:`hapsmodel.comparison.comparison_summary` and written atomically
+(:func:`write_summary`). The CSV has the columns :data:`CSV_COLUMNS`: for every scenario and
+preset, rows of solver ``satellites`` (HAPS count 0: the satellites alone), ``reference``
+(the hypervolume's reference point: its count and average PEB) and then every solver and
+threshold - a row per HAPS count and figure of :data:`~hapsmodel.comparison.COUNT_METRICS`
+and a row (empty count) per figure of :data:`~hapsmodel.comparison.SOLVER_METRICS` - each
+with its median, smallest and largest value over the seeds and the number of seeds behind
+it; ``failed`` counts the solver's failed cells. The Markdown file holds the same figures as
+tables (median, with min..max in brackets) and lists the failed cells.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from hapsmodel.comparison import COUNT_METRICS, SOLVER_METRICS
+from hapsmodel.exceptions import DataFileError
+
+__all__ = ["CSV_COLUMNS", "format_summary_csv", "format_summary_markdown", "write_summary"]
+
+CSV_COLUMNS: tuple[str, ...] = (
+    "scenario",
+    "errors",
+    "solver",
+    "dth",
+    "n_haps",
+    "metric",
+    "median",
+    "min",
+    "max",
+    "seeds",
+    "failed",
+)
+
+_SAT_METRICS = ("avg_peb_m", "day_mean_m", "day_std_m", "day_rms_m", "day_cv")
+_DAY_HEADERS = (
+    "avg PEB (m)",
+    "day mean (m)",
+    "day STD (m)",
+    "day RMS (m)",
+    "day CV",
+    "mean red. (%)",
+    "STD red. (%)",
+    "RMS red. (%)",
+)
+
+
+def _dth(value: float | None) -> str:
+    """A threshold as in the cell's file name (the shortest text that reads back the same)."""
+    return "" if value is None else repr(float(value))
+
+
+def _csv_rows(summary: dict[str, Any]) -> list[list[Any]]:
+    """Every figure of a summary as a CSV row (CSV_COLUMNS)."""
+    rows: list[list[Any]] = []
+    for s in summary["scenarios"]:
+        key = [s["scenario"], s["errors"]]
+        for metric in _SAT_METRICS:
+            rows.append([*key, "satellites", "", 0, metric, *_exact(s["sat_only"][metric])])
+        ref = s["hv_reference"]
+        rows.append([*key, "reference", "", ref["n_haps"], "avg_peb_m", *_exact(ref["avg_peb_m"])])
+        for g in s["solvers"]:
+            head = [*key, g["solver"], _dth(g["dth"])]
+            for n, figures in g["counts"].items():
+                for metric in COUNT_METRICS:
+                    rows.append([*head, n, metric, *_values(figures[metric]), g["failed"]])
+            for metric in SOLVER_METRICS:
+                rows.append([*head, "", metric, *_values(g[metric]), g["failed"]])
+    return rows
+
+
+def _exact(value: float) -> list[Any]:
+    """A figure without spread (no seeds behind it): median, min and max all ``value``."""
+    return [value, value, value, "", ""]
+
+
+def _values(figure: dict[str, Any] | None) -> list[Any]:
+    """Median, min, max and seeds of a figure (empty values and 0 seeds for none)."""
+    if figure is None:
+        return ["", "", "", 0]
+    return [figure["median"], figure["min"], figure["max"], figure["seeds"]]
+
+
+def format_summary_csv(summary: dict[str, Any]) -> str:
+    """The text of ``summary.csv`` (see the module notes); floats at full precision."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    writer.writerows(_csv_rows(summary))
+    return out.getvalue()
+
+
+def _cell(figure: dict[str, Any] | None, digits: int = 3) -> str:
+    """``median (min..max)``, or ``-`` for no value."""
+    if figure is None:
+        return "-"
+    median, lo, hi = (f"{figure[k]:.{digits}f}" for k in ("median", "min", "max"))
+    return median if lo == hi else f"{median} ({lo}..{hi})"
+
+
+def _table(headers: list[str], rows: list[list[str]]) -> list[str]:
+    """A Markdown table's lines."""
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def _scenario_lines(s: dict[str, Any]) -> list[str]:
+    """The Markdown section of one scenario and preset."""
+    sat, ref = s["sat_only"], s["hv_reference"]
+    counts = list(range(s["n_min"], s["n_max"] + 1))
+    lines = [
+        f"## {s['scenario']}, {s['errors']} errors",
+        "",
+        f"{s['n_min']}..{s['n_max']} HAPS, tau {s['threshold_m']:g} m, average PEB over the "
+        f"{s['snapshots']} worst snapshots; day statistics over {s['epochs']} epochs.",
+        "",
+        f"Satellites alone: average PEB {sat['avg_peb_m']:.3f} m; over the day mean "
+        f"{sat['day_mean_m']:.3f} m, STD {sat['day_std_m']:.3f} m, RMS {sat['day_rms_m']:.3f} m, "
+        f"CV {sat['day_cv']:.3f}.",
+        "",
+        f"Hypervolume of the (HAPS count, average PEB) front: reference point "
+        f"({ref['n_haps']} HAPS, {ref['avg_peb_m']:.3f} m: {ref['source']}), divided by the "
+        f"area of [{s['n_min']}, {ref['n_haps']}] HAPS x [0, {ref['avg_peb_m']:.3f}] m.",
+        "",
+        "### Average PEB of the best configuration per HAPS count (m)",
+        "",
+    ]
+    rows = [
+        [g["solver"], _dth(g["dth"]) or "-"]
+        + [_cell(g["counts"][n]["avg_peb_m"] if n in g["counts"] else None) for n in counts]
+        for g in s["solvers"]
+    ]
+    lines += _table(["solver", "dth", *map(str, counts)], rows)
+    lines += ["", "### Day statistics of the best configuration per HAPS count", ""]
+    rows = []
+    for g in s["solvers"]:
+        for n, figures in g["counts"].items():
+            seeds = figures["avg_peb_m"]["seeds"]
+            values = [_cell(figures[m], 1 if m.endswith("_pct") else 3) for m in COUNT_METRICS]
+            rows.append([g["solver"], _dth(g["dth"]) or "-", str(n), str(seeds), *values])
+    lines += _table(["solver", "dth", "HAPS", "seeds", *_DAY_HEADERS], rows)
+    lines += ["", "### Per solver", ""]
+    rows = [
+        [
+            g["solver"],
+            _dth(g["dth"]) or "-",
+            str(g["seeds"]),
+            str(g["failed"]),
+            _cell(g["hypervolume"], 4),
+            _cell(g["n_evaluations"], 0),
+            _cell(g["wall_time_s"], 2),
+        ]
+        for g in s["solvers"]
+    ]
+    lines += _table(
+        ["solver", "dth", "seeds", "failed", "hypervolume", "evaluations", "wall time (s)"], rows
+    )
+    return lines
+
+
+def format_summary_markdown(summary: dict[str, Any]) -> str:
+    """The text of ``summary.md`` (see the module notes)."""
+    cells = summary["cells"]
+    lines = [
+        "# Solver comparison",
+        "",
+        f"{cells['total']} cells: {cells['completed']} completed, {cells['failed']} failed. "
+        f"Each figure is the median over seeds, with its spread ({summary['spread']}) in "
+        "brackets when the seeds differ. dth is the crossover-assignment threshold the cells "
+        "set (-: the solver's default, or a solver without one).",
+    ]
+    for s in summary["scenarios"]:
+        lines += ["", *_scenario_lines(s)]
+    if summary["failures"]:
+        lines += ["", "## Failed cells", ""]
+        rows = [
+            [f["scenario"], f["errors"], f["solver"], _dth(f["dth"]) or "-", str(f["seed"]),
+             " ".join(f["error"].replace("|", "/").split())]
+            for f in summary["failures"]
+        ]  # fmt: skip
+        lines += _table(["scenario", "errors", "solver", "dth", "seed", "error"], rows)
+    return "\n".join(lines) + "\n"
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically: a temporary file beside it, then a rename."""
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as err:
+        raise DataFileError(
+            f"cannot write {path} ({err.strerror or err}); check the free space and the write "
+            f"permission of {path.parent}"
+        ) from None
+    finally:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+
+
+def write_summary(folder: Path, summary: dict[str, Any]) -> tuple[Path, Path]:
+    """Write ``summary.csv`` and ``summary.md`` into ``folder``, each atomically.
+
+    Raises
+    ------
+    DataFileError
+        If the folder refuses the write.
+    """
+    paths = folder / "summary.csv", folder / "summary.md"
+    _write_text(paths[0], format_summary_csv(summary))
+    _write_text(paths[1], format_summary_markdown(summary))
+    return paths
