@@ -10,8 +10,9 @@ inside a solver beyond that, so a solver need not be population-based or generat
 What a solver declares about itself (class attributes, read by the registry and the CLI):
 ``population_based`` (it starts from the shared first population of the run's seed and
 takes ``pop_size``), ``accepts_warm_start`` (configurations may seed that population),
-``handles_user_constraints`` (it respects the problem's user CasADi constraints) and
-``requires`` (optional packages it imports).
+``handles_user_constraints`` (it respects the problem's user CasADi constraints),
+``requires`` (optional packages it imports) and ``seed_matters`` (its result depends on the
+seed; a comparison runs a deterministic search once).
 
 Checkpoints: :meth:`Solver.get_state` returns the attributes named in ``STATE`` (numpy
 arrays; ``INT_STATE`` among them are restored as int64), the Generator state, the counters and
@@ -162,6 +163,7 @@ class Solver:
     accepts_warm_start: ClassVar[bool] = False
     handles_user_constraints: ClassVar[bool] = True
     requires: ClassVar[tuple[str, ...]] = ()
+    seed_matters: ClassVar[bool] = True
     STATE: ClassVar[tuple[str, ...]] = ()
     INT_STATE: ClassVar[tuple[str, ...]] = ()
 

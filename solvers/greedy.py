@@ -114,6 +114,7 @@ class Greedy(Solver):
     population_based = False
     accepts_warm_start = False
     handles_user_constraints = True
+    seed_matters = False
     STATE = ("chosen", "best_peb_m", "X", "counts", "F", "CV", "partial", "screening")
     INT_STATE = ("chosen", "counts")
 

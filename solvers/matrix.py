@@ -120,7 +120,8 @@ def plan_matrix(
     solvers : sequence of str
         Registered, installed solver names.
     seeds : int
-        Seeds ``0 .. seeds - 1`` for every solver.
+        Seeds ``0 .. seeds - 1`` for every solver whose result depends on the seed; seed 0
+        only for a deterministic one (``seed_matters`` False, e.g. greedy).
     errors : sequence of str
         Error presets; empty: each scenario's own.
     dths : sequence of float
@@ -163,8 +164,9 @@ def plan_matrix(
             PlacementProblem(scenario, n_haps, errors_name, threshold_m=threshold_m)  # checked
             label = scenario.errors.name if chosen is None else chosen.name
             for solver in names:
+                runs = count if solver_info(solver).seed_matters else 1  # deterministic: once
                 for dth, own in axes[solver]:
-                    for seed in range(count):
+                    for seed in range(runs):
                         job = RunJob(solver, {**own, "seed": seed}, **settings, scenario=index)
                         plan.append((Cell(scenario_name, label, solver, dth, seed), job))
     return plan

@@ -39,6 +39,9 @@ class SolverInfo:
         Respects the problem's user CasADi constraints.
     requires : tuple of str
         Optional packages the solver imports.
+    seed_matters : bool
+        Its result depends on the seed (False: a deterministic search, run once per seed
+        axis of a comparison).
     """
 
     name: str
@@ -47,6 +50,7 @@ class SolverInfo:
     accepts_warm_start: bool
     handles_user_constraints: bool
     requires: tuple[str, ...]
+    seed_matters: bool = True
 
     @property
     def option_names(self) -> tuple[str, ...]:
@@ -70,6 +74,7 @@ def register(cls: type[Solver]) -> type[Solver]:
         accepts_warm_start=cls.accepts_warm_start,
         handles_user_constraints=cls.handles_user_constraints,
         requires=tuple(cls.requires),
+        seed_matters=cls.seed_matters,
     )
     return cls
 

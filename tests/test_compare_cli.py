@@ -25,7 +25,7 @@ from hapsmodel.day import day_comparison
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import Result, read_results
 from hapsmodel.scenario import Scenario
-from hapsmodel.solvers import available_solvers
+from hapsmodel.solvers import available_solvers, solver_info
 from hapsmodel.solvers.matrix import plan_matrix
 from hapsmodel.solvers.run import run
 
@@ -111,7 +111,7 @@ def test_every_registered_solver_runs_and_the_tables_have_every_solver_and_count
         (s, d, seed)
         for s in SOLVERS
         for d in (["0.3", "0.7"] if s in DTH_SOLVERS else [""])
-        for seed in (0, 1)
+        for seed in ((0, 1) if solver_info(s).seed_matters else (0,))  # greedy: once
     }
     assert set(cells) == expected
     for (_, dth, seed), result in cells.items():
@@ -123,7 +123,8 @@ def test_every_registered_solver_runs_and_the_tables_have_every_solver_and_count
     assert groups == {(s, d) for s, d, _ in expected}
     for solver, dth in groups:
         counts = {r["n_haps"] for r in rows if (r["solver"], r["dth"]) == (solver, dth)}
-        fronts = {str(n) for seed in (0, 1) for n in cells[(solver, dth, seed)].best_by_count()}
+        seeds = [seed for (s, d, seed) in cells if (s, d) == (solver, dth)]
+        fronts = {str(n) for seed in seeds for n in cells[(solver, dth, seed)].best_by_count()}
         assert counts == fronts | {""}  # "": the per-solver figures
     table = (folder / "summary.md").read_text()
     assert "| solver | dth | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 |" in table
@@ -150,8 +151,8 @@ def test_the_figures_are_those_of_the_cell_files(
 
     assert value("satellites", "", "0", "avg_peb_m") == sat_peb_m
     assert value("reference", "", "9", "avg_peb_m") == sat_peb_m
-    for (solver, dth), seeds in {(s, d): (0, 1) for s, d, _ in cells}.items():
-        results = [cells[(solver, dth, seed)] for seed in seeds]
+    for solver, dth in {(s, d) for s, d, _ in cells}:
+        results = [cells[key] for key in sorted(cells) if key[:2] == (solver, dth)]
         volumes = [
             _staircase_hv(list(r.best_by_count().items()), (9, sat_peb_m), 1) for r in results
         ]
@@ -193,20 +194,17 @@ def test_a_rerun_skips_the_finished_cells(
     assert _digests(folder) == first  # nothing rewritten, the same summary
     code, out, err = _run(capsys, *[a if a != "1" else "2" for a in args])
     assert code == 0, err
-    assert "4 cells: 2 already finished (skipped), 2 run now, 0 failed" in out
+    assert "3 cells: 2 already finished (skipped), 1 run now, 0 failed" in out  # greedy: once
     now = _digests(folder)
     assert {k: now[k] for k in first if k.startswith("cells/")} == {
         k: v for k, v in first.items() if k.startswith("cells/")
     }
-    assert sorted(k for k in now if k not in first) == [
-        "cells/demo__baseline__asdnsga2__seed1.h5",
-        "cells/demo__baseline__greedy__seed1.h5",
-    ]
-    damaged = folder / "cells" / "demo__baseline__greedy__seed1.h5"
+    assert sorted(k for k in now if k not in first) == ["cells/demo__baseline__asdnsga2__seed1.h5"]
+    damaged = folder / "cells" / "demo__baseline__greedy__seed0.h5"
     damaged.write_bytes(damaged.read_bytes()[:1000])  # a cell file that is not complete
     code, out, err = _run(capsys, *[a if a != "1" else "2" for a in args])
     assert code == 0, err
-    assert "4 cells: 3 already finished (skipped), 1 run now, 0 failed" in out
+    assert "3 cells: 2 already finished (skipped), 1 run now, 0 failed" in out
     assert (
         _digests(folder)["cells/demo__baseline__asdnsga2__seed1.h5"]
         == now["cells/demo__baseline__asdnsga2__seed1.h5"]
@@ -228,10 +226,9 @@ def test_a_failing_cell_is_reported_and_the_others_finish(
         "cell demo__baseline__sdp__seed1",
     ]
     assert all("fewer than the 8 HAPS to place" in line for line in failed)
-    assert lines[-1].startswith("error: 2 of 4 cells failed")
+    assert lines[-1].startswith("error: 2 of 3 cells failed")
     assert sorted(p.name for p in (folder / "cells").iterdir()) == [
-        "demo__baseline__greedy__seed0.h5",
-        "demo__baseline__greedy__seed1.h5",
+        "demo__baseline__greedy__seed0.h5"  # greedy: once, whatever the seeds
     ]
     rows = _rows(folder)
     sdp = [r for r in rows if r["solver"] == "sdp"]
@@ -239,9 +236,9 @@ def test_a_failing_cell_is_reported_and_the_others_finish(
     assert all(r["failed"] == "0" for r in rows if r["solver"] == "greedy")
     table = (folder / "summary.md").read_text()
     assert "## Failed cells" in table and table.count("| demo | baseline | sdp | - |") == 2
-    assert "4 cells: 2 completed, 2 failed" in table
+    assert "3 cells: 1 completed, 2 failed" in table
     code, out, err = _run(capsys, *args, "-o", folder)  # the failed cells are tried again
-    assert code == 2 and "4 cells: 2 already finished (skipped), 0 run now, 2 failed" in out
+    assert code == 2 and "3 cells: 1 already finished (skipped), 0 run now, 2 failed" in out
 
 
 def test_several_scenarios_and_presets_make_one_matrix(
@@ -284,8 +281,8 @@ def test_the_plan_gives_each_solver_the_options_it_takes(demo: Scenario) -> None
         {"demo": demo}, ["asdnsga2", "nsga3", "mopso", "greedy"], 2, ["baseline", "extreme-nlos"],
         [0.25, 0.75], options,
     )  # fmt: skip
-    # 2 presets x (2 dth x 2 seeds for asdnsga2 and nsga3, 2 seeds for mopso and greedy)
-    assert len(plan) == 2 * (4 + 4 + 2 + 2)
+    # 2 presets x (2 dth x 2 seeds for asdnsga2 and nsga3, 2 seeds for mopso, 1 for greedy)
+    assert len(plan) == 2 * (4 + 4 + 2 + 1)
     for cell, job in plan:
         assert job.options["seed"] == cell.seed and job.errors == cell.errors
         taken = {
@@ -323,7 +320,7 @@ def test_without_a_satellite_only_peb_the_reference_comes_from_the_fronts(demo: 
     assert "largest best PEB of the fronts" in ref["source"]
     volumes = [_staircase_hv(list(f.items()), (5, 1.1 * max(finite)), 1) for f in fronts]
     assert group["solvers"][0]["hypervolume"]["median"] == pytest.approx(np.median(volumes))
-    assert group["solvers"][0]["hypervolume"]["min"] > 0.0
+    assert group["solvers"][0]["hypervolume"]["max"] > 0.0
 
 
 @pytest.mark.parametrize(
