@@ -30,6 +30,7 @@ from hapsmodel.executor import Executor, InProcess
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import Result
 from hapsmodel.scenario import Scenario
+from hapsmodel.solvers.registry import solver_info
 from hapsmodel.solvers.run import run, solver_options
 
 __all__ = ["JobFailure", "RunJob", "run_batch"]
@@ -53,6 +54,11 @@ class RunJob:
         PEB threshold of the elite rule; None: the scenario's.
     scenario : int
         Index of the job's scenario among those given to :func:`run_batch` (0: the first).
+    warm_start : str or None
+        ``"sdp"``: the SDP relaxation (``warm_options`` and the job's seed) is solved first
+        and its configurations seed the solver's first population; None: no warm start.
+    warm_options : dict
+        Options of the warm-start solver.
     """
 
     solver: str
@@ -61,6 +67,8 @@ class RunJob:
     errors: str | None = None
     threshold_m: float | None = None
     scenario: int = 0
+    warm_start: str | None = None
+    warm_options: dict[str, Any] = field(default_factory=dict)
 
     def problem(self, scenario: Scenario) -> PlacementProblem:
         """The job's placement problem over ``scenario``."""
@@ -134,6 +142,7 @@ def run_batch(
             )
         job.problem(scenarios[job.scenario])
         solver_options([job.solver], {job.solver: job.options})
+        _check_warm_start(job)
     executor = InProcess() if executor is None else executor
     task = _run_job_captured if capture_errors else _run_job
     shared = [executor.scatter(scenario) for scenario in scenarios]
@@ -145,10 +154,24 @@ def run_batch(
     return outcomes
 
 
+def _check_warm_start(job: RunJob) -> None:
+    if job.warm_start is None:
+        return
+    if job.warm_start != "sdp":
+        raise InvalidInputError(f"unknown warm start {job.warm_start!r}; the one offered is sdp")
+    if not solver_info(job.solver).accepts_warm_start:
+        raise InvalidInputError(f"solver {job.solver!r} takes no warm start; drop +sdp")
+    solver_options(["sdp"], {"sdp": job.warm_options})
+
+
 def _run_job(job: RunJob, *scenarios: Scenario) -> Result:
     """One job's result (a task of the executor)."""
     problem = job.problem(scenarios[job.scenario])
-    return run(problem, [job.solver], {job.solver: job.options})[job.solver]
+    warm = None
+    if job.warm_start == "sdp":
+        seed = {"seed": job.options["seed"]} if "seed" in job.options else {}
+        warm = run(problem, ["sdp"], {"sdp": {**job.warm_options, **seed}})["sdp"]
+    return run(problem, [job.solver], {job.solver: job.options}, warm_start=warm)[job.solver]
 
 
 def _run_job_captured(job: RunJob, *scenarios: Scenario) -> Result | JobFailure:

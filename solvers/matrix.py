@@ -118,7 +118,8 @@ def plan_matrix(
     scenarios : mapping of str -> Scenario
         The scenarios by name (the name appears in cell names); jobs index them in this order.
     solvers : sequence of str
-        Registered, installed solver names.
+        Registered, installed solver names; ``NAME+sdp`` for NAME warm-started by the SDP
+        relaxation (its cells are apart from NAME's).
     seeds : int
         Seeds ``0 .. seeds - 1`` for every solver whose result depends on the seed; seed 0
         only for a deterministic one (``seed_matters`` False, e.g. greedy).
@@ -146,11 +147,14 @@ def plan_matrix(
     """
     if not scenarios:
         raise InvalidInputError("give at least one scenario")
-    names = _distinct("solver", solvers)
+    labels = _distinct("solver", solvers)
+    warm = {label: _warm_started(label) for label in labels}
+    names = list(dict.fromkeys(base for base, _ in warm.values()))
     common = dict(options or {})
     if "seed" in common:
         raise InvalidInputError("a comparison sets the seed of every cell; give seeds instead")
-    solver_options(names, common)  # registered, installed, every option known to some solver
+    starts = sorted({start for _, start in warm.values() if start})
+    solver_options([*names, *starts], common)  # registered, installed, every option known
     count = whole_number("seeds", seeds, 1)
     presets = [preset(name) for name in errors]
     _distinct("error preset", [p.name for p in presets])
@@ -163,13 +167,36 @@ def plan_matrix(
             settings = {"n_haps": n_haps, "errors": errors_name, "threshold_m": threshold_m}
             PlacementProblem(scenario, n_haps, errors_name, threshold_m=threshold_m)  # checked
             label = scenario.errors.name if chosen is None else chosen.name
-            for solver in names:
+            for name in labels:
+                solver, start = warm[name]
+                warm_own = _taken("sdp", common) if start else {}
                 runs = count if solver_info(solver).seed_matters else 1  # deterministic: once
                 for dth, own in axes[solver]:
                     for seed in range(runs):
-                        job = RunJob(solver, {**own, "seed": seed}, **settings, scenario=index)
-                        plan.append((Cell(scenario_name, label, solver, dth, seed), job))
+                        job = RunJob(solver, {**own, "seed": seed}, **settings, scenario=index,
+                                     warm_start=start, warm_options=warm_own)  # fmt: skip
+                        plan.append((Cell(scenario_name, label, name, dth, seed), job))
     return plan
+
+
+def _taken(solver: str, common: Mapping[str, Any]) -> dict[str, Any]:
+    """The common options ``solver`` takes."""
+    return {k: v for k, v in common.items() if k in solver_info(solver).option_names}
+
+
+def _warm_started(label: str) -> tuple[str, str | None]:
+    """``(solver, warm start)`` of a matrix solver label: ``NAME`` or ``NAME+sdp`` (the SDP
+    relaxation's configurations seed NAME's first population)."""
+    solver, _, start = label.partition("+")
+    if not start:
+        return solver, None
+    if start != "sdp":
+        raise InvalidInputError(
+            f"solver {label!r}: the only warm start is sdp (e.g. asdnsga2+sdp), got {start!r}"
+        )
+    if not solver_info(solver).accepts_warm_start:
+        raise InvalidInputError(f"solver {solver!r} takes no warm start; drop +sdp from {label!r}")
+    return solver, start
 
 
 def _solver_options(
@@ -178,7 +205,7 @@ def _solver_options(
     """Each threshold of a solver's axis (only None for a solver without one) with the
     solver's options: the common ones it takes, and the threshold as its DTH_OPTIONS."""
     info = solver_info(solver)
-    own = {k: v for k, v in common.items() if k in info.option_names}
+    own = _taken(solver, common)
     out = []
     for dth in thresholds if takes_dth(solver) else [None]:
         given = {k: dth for k in DTH_OPTIONS if k in info.option_names and dth is not None}

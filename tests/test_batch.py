@@ -119,3 +119,34 @@ def test_bad_jobs_are_refused_before_any_work(scenarios) -> None:
     with pytest.raises(InvalidInputError, match="at least one scenario"):
         run_batch([], [JOBS[0]])
     assert ran == []
+
+
+def test_an_sdp_warm_started_job_equals_the_direct_warm_started_run(demo) -> None:
+    coarse = {"coarse_az_step_deg": 90.0, "coarse_el_step_deg": 30.0, "receivers": 6}
+    job = RunJob("asdnsga2", {**SMALL, "seed": 2}, n_haps=(1, 3), warm_start="sdp",
+                 warm_options=coarse)  # fmt: skip
+    (result,) = run_batch(demo, [job])
+    prob = job.problem(demo)
+    warm = run(prob, ["sdp"], {"sdp": {**coarse, "seed": 2}})["sdp"]
+    direct = run(prob, ["asdnsga2"], {**SMALL, "seed": 2}, warm_start=warm)["asdnsga2"]
+    _same(result, direct)
+    plain = run(prob, ["asdnsga2"], {**SMALL, "seed": 2})["asdnsga2"]
+    assert not np.array_equal(result.F, plain.F)  # the warm start changed the run
+    for bad in (RunJob("greedy", warm_start="sdp"), RunJob("asdnsga2", warm_start="greedy"),
+                RunJob("asdnsga2", warm_start="sdp", warm_options={"receivers": 0})):  # fmt: skip
+        with pytest.raises(HapsmodelError):
+            run_batch(demo, [bad])
+
+
+def test_matrix_labels_name_the_warm_start(demo) -> None:
+    from hapsmodel.solvers.matrix import plan_matrix
+
+    plan = plan_matrix({"demo": demo}, ["asdnsga2", "asdnsga2+sdp"], 2,
+                       options={"generations": 3, "receivers": 6})  # fmt: skip
+    warm = [(cell, job) for cell, job in plan if cell.solver == "asdnsga2+sdp"]
+    assert len(warm) == 2 and all(job.solver == "asdnsga2" for _, job in warm)
+    assert all(job.warm_start == "sdp" and job.warm_options == {"receivers": 6} for _, job in warm)
+    assert all(job.warm_start is None for cell, job in plan if cell.solver == "asdnsga2")
+    for bad in (["greedy+sdp"], ["asdnsga2+mopso"]):
+        with pytest.raises(HapsmodelError, match="warm start"):
+            plan_matrix({"demo": demo}, bad, 1)
