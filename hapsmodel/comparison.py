@@ -63,6 +63,7 @@ COUNT_METRICS: tuple[str, ...] = (
     "day_mean_reduction_pct",
     "day_std_reduction_pct",
     "day_rms_reduction_pct",
+    "day_cv_reduction_pct",
 )
 """Figures per solver and HAPS count, of each seed's best configuration at that count."""
 
@@ -236,6 +237,7 @@ def _best_configurations(
             "day_mean_reduction_pct": reduction["mean_m"],
             "day_std_reduction_pct": reduction["std_m"],
             "day_rms_reduction_pct": reduction["rms_m"],
+            "day_cv_reduction_pct": reduction["cv"],
         }
     return out
 

@@ -49,6 +49,7 @@ _DAY_HEADERS = (
     "mean red. (%)",
     "STD red. (%)",
     "RMS red. (%)",
+    "CV red. (%)",
 )
 
 
