@@ -24,7 +24,8 @@ SMOKE = [
     ("bench_sorting", ["--size", "200", "--repeats", "3"], r"\d+(\.\d+)?x"),
     ("bench_large_population", ["--pop-size", "40", "--evaluations", "400", "--repeats", "1"],
      r"time ratio asdnsga2 / pymoo NSGA-II: \d+\.\d+x"),
-    ("bench_greedy", ["--slice", "2000", "--reference", "50"], r"projected exhaustive run, mixed precision .* min"),
+    ("bench_greedy", ["--slice", "2000", "--reference", "50"],
+     r"projected exhaustive run, mixed precision .* min"),
     ("bench_shards", ["--repeats", "1"], r"speed-up \d+\.\d+x"),
     ("bench_sdp", ["--receivers", "8"], r"total \d+\.\d s for every count"),
 ]  # fmt: skip
