@@ -27,6 +27,7 @@ from hapsmodel.cities import City
 from hapsmodel.exceptions import DataFileError, GeometryError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.files.hdf5 import remove_stale_temp_files
+from hapsmodel.files.scenario_schema import generated_receiver_ids
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import CityMeshData, Scenario
 from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
@@ -57,8 +58,12 @@ def _receiver_bounds(spec: BuildSpec, city: City) -> tuple[float, ...] | None:
     return (east - half, north - half, east + half, north + half)
 
 
-def _place_receivers(spec: BuildSpec, city: City) -> tuple[NDArray, dict[str, Any]]:
+def _place_receivers(
+    spec: BuildSpec, city: City
+) -> tuple[NDArray, tuple[str, ...], dict[str, Any]]:
+    """ENU positions, ids (site ids for a sites CSV, else generated) and build notes."""
     info: dict[str, Any] = {"receiver_source": spec.receivers}
+    ids: tuple[str, ...] = ()
     if spec.receivers == "grid":
         enu = receivers.grid_receivers(
             city,
@@ -77,6 +82,7 @@ def _place_receivers(spec: BuildSpec, city: City) -> tuple[NDArray, dict[str, An
         enu, kept, moved_m = receivers.points_receivers(
             city, sites.lat_deg, sites.lon_deg, antenna_height_m=spec.antenna_height_m
         )
+        ids = tuple(sites.ids[i] for i in kept)
         info["sites_dropped_inside_buildings"] = int(len(sites.lat_deg) - len(kept))
         info["sites_moved_out_of_buildings"] = int(np.count_nonzero(moved_m))
         info["sites_max_move_m"] = float(moved_m.max(initial=0.0))
@@ -85,7 +91,7 @@ def _place_receivers(spec: BuildSpec, city: City) -> tuple[NDArray, dict[str, An
             "no street receiver could be placed outside the buildings; check the receiver "
             "extent / spacing or the city source"
         )
-    return enu, info
+    return enu, ids or generated_receiver_ids(len(enu)), info
 
 
 def _mask_key(mesh: CityMeshData, rx_enu: NDArray, sub_azimuths: int) -> str:
@@ -274,7 +280,7 @@ def build_scenario(
     orbit_set, orbit_source = _orbits(spec)  # fail fast on bad orbit input, before tracing
     city = _load_city(spec)
     mesh = city.mesh()
-    rx_enu, rx_info = _place_receivers(spec, city)
+    rx_enu, rx_ids, rx_info = _place_receivers(spec, city)
     # rounded to float32 as stored in scenario.h5, so the built and the loaded scenario agree
     skyline = trace_masks(mesh, rx_enu, progress, checkpoint, executor, spec.skyline_sub_azimuths)
     skyline = skyline.astype(np.float32).astype(float)
@@ -312,4 +318,5 @@ def build_scenario(
         errors=errors,
         settings=spec.settings,
         metadata=metadata,
+        receiver_ids=rx_ids,
     )

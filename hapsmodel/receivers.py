@@ -384,6 +384,24 @@ def _numeric_column(rows: list[dict[str, str]], column: str, path: Path) -> NDAr
     return values
 
 
+def _ids(rows: list[dict[str, str]], column: str, path: Path) -> tuple[str, ...]:
+    """The id column, stripped; every id non-empty and unique (they name receivers)."""
+    ids = tuple((row.get(column) or "").strip() for row in rows)
+    first_line: dict[str, int] = {}
+    for index, name in enumerate(ids):
+        if not name:
+            raise DataFileError(
+                f"{path}, line {index + 2}: column {column!r} is empty; give every site an id"
+            )
+        if name in first_line:
+            raise DataFileError(
+                f"{path}, line {index + 2}: site id {name!r} is already used on line "
+                f"{first_line[name]}; give every site its own id"
+            )
+        first_line[name] = index + 2
+    return ids
+
+
 def load_sites_csv(
     path: str | Path, lat_column: str, lon_column: str, id_column: str | None = None
 ) -> Sites:
@@ -415,6 +433,6 @@ def load_sites_csv(
             f"{path}: {lat_column!r}/{lon_column!r} values are outside [-90, 90]/[-180, 360] "
             "deg; check the columns are not swapped or in projected metres"
         )
-    ids = tuple(row[id_column] for row in rows) if id_column else tuple(map(str, range(len(rows))))
+    ids = _ids(rows, id_column, path) if id_column else tuple(map(str, range(len(rows))))
     columns = {name: tuple(row.get(name) or "" for row in rows) for name in header}
     return Sites(ids, lat_deg, lon_deg, columns)

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.files.scenario_file import read_scenario_fields, write_scenario
+from hapsmodel.files.scenario_schema import generated_receiver_ids
 from hapsmodel.ranging import ErrorPreset
 from hapsmodel.settings import Settings
 
@@ -79,6 +80,10 @@ class Scenario:
     settings : Settings
     metadata : dict
         Build provenance (hapsmodel version, build spec, orbit source, ...): str/number values.
+    receiver_ids : tuple of str (N,)
+        One unique id per receiver: the site id for surveyed sites, ``rx`` and the 0-based row
+        otherwise (:func:`~hapsmodel.files.scenario_schema.generated_receiver_ids`, also the
+        default when none are given).
     """
 
     receivers_lla: NDArray[np.float64]
@@ -95,6 +100,12 @@ class Scenario:
     errors: ErrorPreset
     settings: Settings = field(default_factory=Settings)
     metadata: dict[str, Any] = field(default_factory=dict)
+    receiver_ids: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.receiver_ids:
+            ids = generated_receiver_ids(len(self.receivers_lla))
+            object.__setattr__(self, "receiver_ids", ids)
 
     @property
     def n_receivers(self) -> int:
@@ -120,5 +131,5 @@ class Scenario:
         return cls(**fields | {"city": CityMeshData(**fields["city"])})
 
     def save(self, path: str | Path) -> None:
-        """Write the scenario atomically to ``path`` (HDF5, schema v1)."""
+        """Write the scenario atomically to ``path`` (HDF5, schema v2)."""
         write_scenario(self, path)

@@ -48,6 +48,7 @@ def scenario_summary(scn: Scenario) -> dict[str, Any]:
         "kind": "scenario",
         "name": scn.metadata.get("name", ""),
         "receivers": scn.n_receivers,
+        "receiver_ids": {"first": scn.receiver_ids[0], "last": scn.receiver_ids[-1]},
         "roi_receivers": int(scn.roi.sum()),
         "mean_skyline_el_deg": {
             "all": float(mean_skyline.mean()),
@@ -97,7 +98,8 @@ def format_scenario_summary(s: dict[str, Any]) -> str:
         f"{s['city']['triangles']} triangles",
         f"city report   {s['city']['report']}",
         f"receivers     {s['receivers']} street receivers, {s['roi_receivers']} in the ROI "
-        f"(mean skyline > {s['settings']['skyline_threshold_deg']:g} deg)",
+        f"(mean skyline > {s['settings']['skyline_threshold_deg']:g} deg), ids "
+        f"{s['receiver_ids']['first']} to {s['receiver_ids']['last']}",
         f"mean skyline  {s['mean_skyline_el_deg']['all']:.1f} deg all, "
         f"{s['mean_skyline_el_deg']['roi']:.1f} deg ROI",
         f"center        {lat:.6f} N, {lon:.6f} E, {h:.1f} m",

@@ -334,7 +334,7 @@ def test_wall_street_from_nyc_footprints_and_tles(shared_data: Path) -> None:
     assert 20.0 < scn.sat_only_peb_m.min() and np.isfinite(scn.sat_only_peb_m).all()
 
 
-def test_shibuya_receivers_are_the_45_surveyed_sites(shared_data: Path) -> None:
+def test_shibuya_receivers_are_the_45_surveyed_sites(shared_data: Path, tmp_path: Path) -> None:
     scn = build.build_scenario(load_spec(REPO / "scenarios" / "shibuya.toml"))
     assert scn.n_receivers == 45
     assert scn.metadata["sites_moved_out_of_buildings"] == 15
@@ -348,6 +348,11 @@ def test_shibuya_receivers_are_the_45_surveyed_sites(shared_data: Path) -> None:
     )
     north_m = np.radians(scn.receivers_lla[:, 0] - sites["lat_jgd2011"]) * 6.371e6
     assert np.abs(north_m).max() < 4.0
+    # every site is kept (moved ones too), so the ids are the file's site_id column in order
+    assert scn.receiver_ids == tuple(str(site) for site in sites["site_id"])
+    assert {"A11", "A12", "O08"} <= set(scn.receiver_ids)
+    scn.save(tmp_path / "shibuya.h5")
+    assert Scenario.load(tmp_path / "shibuya.h5").receiver_ids == scn.receiver_ids
 
 
 def test_embree_masks_equal_the_raster_on_50_manhattan_receivers(shared_data: Path) -> None:

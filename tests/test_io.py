@@ -116,6 +116,8 @@ def test_round_trip_is_exact(scenario: Scenario, scenario_file: Path) -> None:
     assert loaded.sat_only_peb_m[17] == np.inf
     assert loaded.sat_names == scenario.sat_names
     assert all(type(name) is str for name in loaded.sat_names)
+    assert loaded.receiver_ids == scenario.receiver_ids
+    assert all(type(name) is str for name in loaded.receiver_ids)
     assert loaded.city.origin_lla == scenario.city.origin_lla
     assert loaded.city.source == scenario.city.source
     assert loaded.errors == scenario.errors
@@ -152,8 +154,8 @@ def test_read_arrays_are_read_only(scenario_file: Path) -> None:
 
 def test_layout_matches_the_documented_schema(scenario: Scenario, scenario_file: Path) -> None:
     with h5py.File(scenario_file, "r") as h5:
-        assert h5.attrs["schema_version"] == scenario_io.SCENARIO_SCHEMA_VERSION == 1
-        assert scenario_io.READABLE_SCENARIO_SCHEMA_VERSIONS == (1,)
+        assert h5.attrs["schema_version"] == scenario_io.SCENARIO_SCHEMA_VERSION == 2
+        assert scenario_io.READABLE_SCENARIO_SCHEMA_VERSIONS == (1, 2)
         assert h5.attrs["kind"] == scenario_io.SCENARIO_KIND == "hapsmodel-scenario"
         assert isinstance(h5.attrs["hapsmodel_version"], str)
         skyline = h5["/receivers/skyline_el_deg"]
@@ -171,6 +173,7 @@ def test_layout_matches_the_documented_schema(scenario: Scenario, scenario_file:
             assert h5[spec.path].attrs.get("units", "") == spec.units, spec.path
             assert (h5[spec.path].compression == "gzip") == spec.compress, spec.path
         assert h5["/satellites/names"].asstr()[0] == scenario.sat_names[0]
+        assert h5["/receivers/id"].asstr()[N - 1] == scenario.receiver_ids[N - 1] == "rx000049"
         assert h5["/city"].attrs["source"] == "synthetic:test"
         np.testing.assert_array_equal(h5["/city"].attrs["origin_lla"], scenario.city.origin_lla)
         expected = scenario.errors.to_dict() | scenario.errors.information_weights().to_dict()
@@ -361,11 +364,12 @@ def _delete(path: str, attr: str | None = None) -> Callable[[h5py.File], None]:
 EDITS = {
     "schema version 99": (
         _set_attr("/", "schema_version", 99),
-        r"schema version 99, but hapsmodel .* reads scenario schema version\(s\) 1 only; upgrade",
+        r"schema version 99, but hapsmodel .* reads scenario schema version\(s\) 1, 2 only; "
+        "upgrade",
     ),
     "schema version 0": (
         _set_attr("/", "schema_version", 0),
-        r"schema version 0, but hapsmodel .* version\(s\) 1 only; rebuild it with `hapsmodel "
+        r"schema version 0, but hapsmodel .* version\(s\) 1, 2 only; rebuild it with `hapsmodel "
         r"build` with this version of hapsmodel",
     ),
     "schema version is text": (_set_attr("/", "schema_version", "1"), "non-integer"),
@@ -479,6 +483,26 @@ EDITS = {
     "names not strings": (
         _replace_dataset("/satellites/names", np.arange(S)),
         "/satellites/names has dtype int64, expected UTF-8 strings",
+    ),
+    "no receiver ids in a v2 file": (
+        _delete("/receivers/id"),
+        "dataset /receivers/id is missing",
+    ),
+    "receiver ids repeated": (
+        _replace_dataset("/receivers/id", ["A01", "A02"] * (N // 2)),
+        r"/receivers/id repeats the id 'A01' \(25 times; 2 ids repeated\); every receiver",
+    ),
+    "receiver id empty": (
+        _replace_dataset("/receivers/id", [f"s{i}" for i in range(N - 1)] + [""]),
+        "/receivers/id holds '' at index 49; ids must be non-empty",
+    ),
+    "receiver id padded": (
+        _replace_dataset("/receivers/id", [f"s{i}" for i in range(N - 1)] + [" s49"]),
+        "/receivers/id holds ' s49' at index 49; ids must be non-empty, without leading",
+    ),
+    "receiver ids one short": (
+        _replace_dataset("/receivers/id", [f"s{i}" for i in range(N - 1)]),
+        r"/receivers/id has shape \(49,\), expected \(N\) with N = 50 as in /receivers/lla",
     ),
 }
 

@@ -1,4 +1,4 @@
-"""The scenario file ``scenario.h5`` (schema version 1): writing and reading.
+"""The scenario file ``scenario.h5`` (schema version 2): writing and reading.
 
 :func:`write_scenario` stores a scenario atomically
 (:func:`~hapsmodel.files.hdf5.atomic_write`) after checking its content with the reader's
@@ -8,7 +8,8 @@ damaged, foreign or outdated file fails with one :class:`~hapsmodel.exceptions.D
 naming the file, the problem and the fix instead of failing later in the solvers. The writer
 reports a bad field as :class:`~hapsmodel.exceptions.InvalidInputError`. This module knows the
 layout, not the :class:`~hapsmodel.scenario.Scenario` type, which builds itself from the
-fields. The layout is specified in ``docs/file-formats.md``.
+fields. The layout is specified in ``docs/file-formats.md``. Files of schema version 1 (no
+receiver ids) are still read; their receivers get generated ids.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from hapsmodel.files.scenario_schema import (
     metadata_from,
     origin_lla,
     settings_from,
+    upgraded,
 )
 from hapsmodel.ranging import ErrorPreset, InformationWeights
 
@@ -58,10 +60,10 @@ __all__ = [
     "write_scenario",
 ]
 
-SCENARIO_SCHEMA_VERSION = 1
+SCENARIO_SCHEMA_VERSION = 2
 """Schema version that :func:`write_scenario` writes."""
 
-READABLE_SCENARIO_SCHEMA_VERSIONS: tuple[int, ...] = (1,)
+READABLE_SCENARIO_SCHEMA_VERSIONS: tuple[int, ...] = (1, 2)
 """Schema versions that :func:`read_scenario_fields` reads."""
 
 SCENARIO_KIND = "hapsmodel-scenario"
@@ -90,7 +92,7 @@ _GZIP: dict[str, Any] = {
 
 
 def write_scenario(scenario: Any, path: str | Path) -> None:
-    """Write a :class:`~hapsmodel.scenario.Scenario` to ``path`` (schema version 1), atomically.
+    """Write a :class:`~hapsmodel.scenario.Scenario` to ``path`` (schema version 2), atomically.
 
     The content is checked first with the reader's rules, so nothing is written (and an
     existing file is kept) when a check fails. Skyline elevations are stored as float32
@@ -152,11 +154,20 @@ def _write_dataset(h5: h5py.File, spec: DatasetSpec, array: NDArray[Any]) -> Non
     """Create the dataset ``spec.path`` (and its groups) holding ``array``."""
     options = _compression(array, spec) if spec.compress else {}
     if spec.kind == "str":
-        dataset = h5.create_dataset(spec.path, data=array, dtype=h5py.string_dtype(), **options)
+        dataset = h5.create_dataset(spec.path, data=_text(spec, array), **options)
     else:
         dataset = h5.create_dataset(spec.path, data=_stored(spec, array), **options)
     if spec.units:
         dataset.attrs["units"] = spec.units
+
+
+def _text(spec: DatasetSpec, array: NDArray[Any]) -> NDArray[Any]:
+    """UTF-8 strings: fixed-length when compressed (HDF5 filters refuse variable length)."""
+    if not spec.compress:
+        return np.asarray(array, dtype=h5py.string_dtype())
+    encoded = [text.encode() for text in array.ravel()]
+    fixed = h5py.string_dtype(length=max(map(len, encoded), default=1) or 1)
+    return np.asarray(encoded, dtype=fixed).reshape(array.shape)
 
 
 def _compression(array: NDArray[Any], spec: DatasetSpec) -> dict[str, Any]:
@@ -223,6 +234,8 @@ def read_scenario_fields(path: str | Path) -> dict[str, Any]:
         With one message naming the file, the problem and the fix, if the file is missing,
         not HDF5, truncated, not a scenario, of an unknown schema version, or if a dataset or
         attribute is missing or has a wrong shape, dtype or value (see docs/file-formats.md).
+        A schema version 1 file's receivers get
+        :func:`~hapsmodel.files.scenario_schema.generated_receiver_ids`.
     """
     path = Path(path)
     with open_file(path, SCENARIO_FILE) as h5:
@@ -232,7 +245,11 @@ def read_scenario_fields(path: str | Path) -> dict[str, Any]:
 
 
 def _read_content(h5: h5py.File) -> Content:
-    arrays = {spec.path: _read_array(h5, spec) for spec in DATASETS}
+    version = int(h5.attrs["schema_version"])  # checked by open_file
+    arrays = {spec.path: _read_array(h5, spec) for spec in DATASETS if spec.since <= version}
+    for spec in DATASETS:
+        if spec.since > version:
+            arrays[spec.path] = upgraded(spec, arrays)
     city = group(h5, "/city")
     source = decoded(attr(city, "source"))
     if not isinstance(source, str):
@@ -292,7 +309,8 @@ def _fields_of(content: Content) -> dict[str, Any]:
             city[spec.field.removeprefix("city.")] = array
         else:
             top[spec.field] = array
-    top["sat_names"] = tuple(str(name) for name in top["sat_names"])
+    for name in ("sat_names", "receiver_ids"):
+        top[name] = tuple(str(text) for text in top[name])
     city.update(
         origin_lla=tuple(float(v) for v in content.city_origin_lla),
         source=content.city_source,

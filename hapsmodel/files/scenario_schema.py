@@ -30,9 +30,11 @@ __all__ = [
     "check_content",
     "check_settings",
     "coerce",
+    "generated_receiver_ids",
     "metadata_from",
     "origin_lla",
     "settings_from",
+    "upgraded",
 ]
 
 SKYLINE_BINS = 360
@@ -64,7 +66,9 @@ class DatasetSpec:
 
     ``kind`` is the value type ("float", "int", "bool" or "str"); ``shape`` holds fixed sizes
     and dimension letters that must agree between datasets (the first dataset using a letter
-    sets it); ``stored`` is the on-disk dtype when it differs from the in-memory one.
+    sets it); ``stored`` is the on-disk dtype when it differs from the in-memory one; ``since``
+    is the first schema version holding the dataset (older files get it from
+    :func:`upgraded`).
     """
 
     path: str
@@ -75,10 +79,12 @@ class DatasetSpec:
     compress: bool = False
     stored: str = ""
     allow_inf: bool = False
+    since: int = 1
 
 
 DATASETS = (
     DatasetSpec("/receivers/lla", "receivers_lla", "float", ("N", 3), "deg, deg, m"),
+    DatasetSpec("/receivers/id", "receiver_ids", "str", ("N",), compress=True, since=2),
     DatasetSpec("/receivers/ecef_m", "receivers_ecef_m", "float", ("N", 3), "m"),
     DatasetSpec(
         "/receivers/skyline_el_deg",
@@ -103,6 +109,23 @@ DATASETS = (
     DatasetSpec("/city/face_building", "city.face_building", "int", ("F",), compress=True),
     DatasetSpec("/city/building_top_m", "city.building_top_m", "float", ("B",), "m"),
 )
+
+
+def generated_receiver_ids(n_receivers: int) -> tuple[str, ...]:
+    """Ids of receivers that have no name of their own: ``rx`` and the 0-based row, 6 digits.
+
+    Grid and street receivers get these at build time, and so do the receivers of a schema
+    version 1 file (which stored no ids) when it is read.
+    """
+    return tuple(f"rx{index:06d}" for index in range(n_receivers))
+
+
+def upgraded(spec: DatasetSpec, arrays: Mapping[str, NDArray[Any]]) -> NDArray[Any]:
+    """The value of a dataset that a file of an older schema version lacks."""
+    if spec.path == "/receivers/id":
+        n_receivers = arrays["/receivers/lla"].shape[0]
+        return np.asarray(generated_receiver_ids(n_receivers), dtype=object)
+    raise FormatError(f"dataset {spec.path} is missing")  # pragma: no cover - a schema bug
 
 
 @dataclass(frozen=True)
@@ -243,6 +266,23 @@ def _check_lla(label: str, lla: NDArray[np.float64]) -> None:
     _check_interval(f"{label} longitude (column 1)", lla[:, 1], -180.0, 180.0)
 
 
+def _check_ids(label: str, ids: NDArray[Any]) -> None:
+    """Ids must be non-empty, without surrounding spaces, and unique."""
+    for index, name in enumerate(ids):
+        if not name or name != name.strip():
+            raise FormatError(
+                f"{label} holds {name!r} at index {index}; ids must be non-empty, without "
+                "leading or trailing spaces"
+            )
+    names, counts = np.unique(ids.astype(str), return_counts=True)
+    if (counts > 1).any():
+        repeated = names[counts > 1]
+        raise FormatError(
+            f"{label} repeats the id {str(repeated[0])!r} ({int(counts.max())} times; "
+            f"{repeated.size} ids repeated); every receiver needs its own id"
+        )
+
+
 def _check_indices(label: str, indices: NDArray[np.int64], dim: tuple[int, str]) -> None:
     size, source = dim
     bad = (indices < 0) | (indices >= size)
@@ -256,6 +296,7 @@ def _check_indices(label: str, indices: NDArray[np.int64], dim: tuple[int, str])
 
 def _check_values(arrays: Mapping[str, NDArray[Any]], dims: dict[str, tuple[int, str]]) -> None:
     _check_lla("/receivers/lla", arrays["/receivers/lla"])
+    _check_ids("/receivers/id", arrays["/receivers/id"])
     _check_lla("/roi/center_lla", arrays["/roi/center_lla"][None, :])
     _check_interval("/receivers/skyline_el_deg", arrays["/receivers/skyline_el_deg"], 0.0, 90.0)
     _check_interval("/epochs/sat_only_peb_m", arrays["/epochs/sat_only_peb_m"], 0.0, math.inf)
