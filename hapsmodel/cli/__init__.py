@@ -17,6 +17,7 @@ from hapsmodel._version import __version__
 from hapsmodel.cli.build import build
 from hapsmodel.cli.compare import compare
 from hapsmodel.cli.evaluate import evaluate
+from hapsmodel.cli.export import export
 from hapsmodel.cli.info import info
 from hapsmodel.cli.solve import solve
 from hapsmodel.exceptions import HapsmodelError
@@ -36,7 +37,7 @@ def cli() -> None:
     """
 
 
-for _command in (build, info, evaluate, solve, compare):
+for _command in (build, info, evaluate, solve, compare, export):
     cli.add_command(_command)
 
 

@@ -1,0 +1,92 @@
+"""``hapsmodel export``: write a solve's plan as GeoJSON, KML, CZML or CSV.
+
+The library (:mod:`hapsmodel.exports`) builds and writes the export; this command finds and
+checks the scenario, checks the output before any work, and prints what it wrote.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from hapsmodel.cli.common import check_output, check_writable_folder
+from hapsmodel.exports import (
+    FORMATS,
+    build_plan,
+    check_scenario,
+    format_for,
+    scenario_path_for,
+    write_export,
+)
+from hapsmodel.result import read_results
+from hapsmodel.scenario import Scenario
+
+__all__ = ["export"]
+
+
+@click.command()
+@click.argument("result_file", type=click.Path(dir_okay=False))
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(list(FORMATS)),
+    help="Output format (default: from the output's suffix).",
+)
+@click.option("--solver", metavar="NAME", help="Solver whose plan to export (default the first).")
+@click.option(
+    "--count",
+    "counts",
+    type=int,
+    multiple=True,
+    metavar="N",
+    help="Export the best Pareto member with N HAPS (repeat for several; default the elite).",
+)
+@click.option("--all-counts", is_flag=True, help="Export every member of the Pareto set.")
+@click.option(
+    "--scenario",
+    type=click.Path(dir_okay=False),
+    metavar="PATH",
+    help="Scenario file of the run (default the recorded name beside RESULT_FILE or here).",
+)
+@click.option("--force", is_flag=True, help="Export with a scenario whose SHA-256 differs (warns).")
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False),
+    help="Output file (default <result stem><suffix of the format> in the current folder).",
+)
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+def export(
+    result_file: str,
+    fmt: str | None,
+    solver: str | None,
+    counts: tuple[int, ...],
+    all_counts: bool,
+    scenario: str | None,
+    force: bool,
+    output: str | None,
+    overwrite: bool,
+) -> None:
+    """Export HAPS positions, ROI receivers coloured by PEB and the region center for QGIS
+    (geojson), Google Earth (kml), Cesium (czml) or a spreadsheet (csv)."""
+    result_path = Path(result_file)
+    fmt = format_for(fmt, output)
+    out = Path(output) if output else Path.cwd() / f"{result_path.stem}{FORMATS[fmt][0]}"
+    run = read_results(result_path)
+    scenario_path = scenario_path_for(run, scenario)
+    check_output(out, [result_path, scenario_path], overwrite)
+    check_writable_folder(out)
+    warning = check_scenario(run, scenario_path, force)
+    if warning:
+        click.echo(f"warning: {warning}", err=True)
+    plan = build_plan(run, Scenario.load(scenario_path), solver, counts, all_counts)
+    write_export(plan, out, fmt)
+    shown = ", ".join(
+        f"{c.count} HAPS{' (elite)' if c.elite else ''} {c.avg_peb_m:.3f} m"
+        for c in plan.configurations
+    )
+    click.echo(
+        f"wrote {out} ({fmt}): {plan.solver} {shown}; {len(plan.receiver_ids)} ROI receivers "
+        "and the region center"
+    )

@@ -1,0 +1,295 @@
+"""What an export shows: chosen configurations of one solver's result with their HAPS in
+geodetic coordinates, and the PEB of every ROI receiver with and without them.
+
+:func:`build_plan` gathers it from a :class:`~hapsmodel.result.ResultFile` and the scenario
+the run was made for (:func:`scenario_path_for` finds it, :func:`check_scenario` compares its
+SHA-256 with the recorded one). The per-receiver PEB is the problem's own
+(:meth:`~hapsmodel.problem.PlacementProblem.avg_peb` with ``per_receiver=True``) over the
+recorded snapshots, averaged over the snapshots for each ROI receiver; the satellite-only PEB
+is the same with no HAPS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.files.hdf5 import file_sha256
+from hapsmodel.geodesy import ecef_to_lla
+from hapsmodel.problem import PlacementProblem
+from hapsmodel.result import Result, ResultFile, problem_from_settings
+from hapsmodel.scenario import Scenario
+
+__all__ = [
+    "ExportPlan",
+    "ExportedConfiguration",
+    "build_plan",
+    "check_scenario",
+    "chosen_members",
+    "scenario_path_for",
+]
+
+
+@dataclass(frozen=True)
+class ExportedConfiguration:
+    """One exported Pareto member.
+
+    Attributes
+    ----------
+    member_index : int
+        Index into the solver's Pareto set.
+    count : int
+    avg_peb_m : float
+        As recorded in the result file.
+    feasible, elite : bool
+        Whether it meets every constraint; whether it is the solver's elite.
+    lat_deg, lon_deg, alt_m : ndarray (count,)
+        Geodetic (WGS 84) position of each HAPS, ellipsoidal height.
+    az_deg, el_deg : ndarray (count,)
+        Seen from the region center.
+    receiver_peb_m : ndarray (R,)
+        PEB of each ROI receiver with these HAPS, averaged over the problem's snapshots.
+    """
+
+    member_index: int
+    count: int
+    avg_peb_m: float
+    feasible: bool
+    elite: bool
+    lat_deg: NDArray[np.float64]
+    lon_deg: NDArray[np.float64]
+    alt_m: NDArray[np.float64]
+    az_deg: NDArray[np.float64]
+    el_deg: NDArray[np.float64]
+    receiver_peb_m: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ExportPlan:
+    """Everything the format writers need (see the module notes).
+
+    Attributes
+    ----------
+    result_file, solver, scenario_file, scenario_sha256 : str
+    threshold_m : float
+        The problem's PEB threshold tau.
+    center_lla : ndarray (3,)
+        lat_deg, lon_deg, h_m of the region center.
+    receiver_ids : tuple of str (R,)
+        Ids of the ROI receivers (``Scenario.receiver_ids`` of the ROI rows, in row order).
+    receivers_lla : ndarray (R, 3)
+    sat_only_peb_m : ndarray (R,)
+        PEB of each ROI receiver with the satellites alone, averaged over the snapshots.
+    configurations : tuple of ExportedConfiguration
+    """
+
+    result_file: str
+    solver: str
+    scenario_file: str
+    scenario_sha256: str
+    threshold_m: float
+    center_lla: NDArray[np.float64]
+    receiver_ids: tuple[str, ...]
+    receivers_lla: NDArray[np.float64]
+    sat_only_peb_m: NDArray[np.float64]
+    configurations: tuple[ExportedConfiguration, ...]
+
+    def reduction_pct(self, configuration: ExportedConfiguration) -> NDArray[np.float64]:
+        """Per-receiver PEB reduction by the configuration's HAPS, percent of satellites alone
+        (positive = better)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return 100.0 * (1.0 - configuration.receiver_peb_m / self.sat_only_peb_m)
+
+    def peb_range_m(self) -> tuple[float, float]:
+        """Lowest and highest finite per-receiver PEB, with and without HAPS (the colour
+        scale); (0, 1) when there is none."""
+        values = np.concatenate(
+            [self.sat_only_peb_m, *(c.receiver_peb_m for c in self.configurations)]
+        )
+        finite = values[np.isfinite(values)]
+        return (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+
+
+def scenario_path_for(run: ResultFile, given: str | Path | None = None) -> Path:
+    """The scenario file to export with: ``given``, else the recorded file name beside the
+    result file, else in the current folder.
+
+    Raises
+    ------
+    DataFileError
+        If ``given`` is missing, or neither default place holds the recorded scenario.
+    """
+    if given is not None:
+        path = Path(given)
+        if not path.is_file():
+            raise DataFileError(f"scenario file {path} does not exist; pass --scenario PATH")
+        return path
+    for folder in (Path(run.path).parent, Path.cwd()):
+        path = folder / run.scenario_file
+        if path.is_file():
+            return path
+    raise DataFileError(
+        f"result file {run.path} was made for scenario {run.scenario_file}, which is neither "
+        "beside it nor in the current folder; pass --scenario PATH"
+    )
+
+
+def check_scenario(run: ResultFile, path: str | Path, force: bool = False) -> str | None:
+    """Compare the scenario's SHA-256 with the one the result file records.
+
+    Returns
+    -------
+    str or None
+        A warning when they differ and ``force`` is set; None when they match.
+
+    Raises
+    ------
+    InvalidInputError
+        When they differ and ``force`` is not set.
+    """
+    sha = file_sha256(path)
+    if sha == run.scenario_sha256:
+        return None
+    text = (
+        f"result file {run.path} was made for scenario {run.scenario_file} (sha256 "
+        f"{run.scenario_sha256[:16]}...), not {path} (sha256 {sha[:16]}...)"
+    )
+    if not force:
+        raise InvalidInputError(
+            f"{text}; pass the scenario it was made for, or --force to export with this one"
+        )
+    return f"{text}; exporting with it anyway (--force): PEB values are this scenario's"
+
+
+def chosen_members(
+    result: Result, counts: Sequence[int] = (), all_counts: bool = False
+) -> list[int]:
+    """Pareto indices to export: the elite (default), the best member of each count given
+    (in that order, without repeats), or every member by count (``all_counts``).
+
+    The member of a count is its lowest-PEB feasible one, else its lowest-PEB one.
+
+    Raises
+    ------
+    InvalidInputError
+        For counts and ``all_counts`` together, a count without a Pareto member, or an empty
+        Pareto set.
+    """
+    if counts and all_counts:
+        raise InvalidInputError("give --count N (repeatable) or --all-counts, not both")
+    present = sorted({int(n) for n in result.counts})
+    if not present or result.elite is None:
+        raise InvalidInputError(
+            f"solver {result.solver!r} has an empty Pareto set: there is nothing to export"
+        )
+    if all_counts:
+        return sorted(range(len(result.counts)), key=lambda i: (result.counts[i], result.F[i, 0]))
+    if not counts:
+        return [int(result.elite.index)]
+    chosen: list[int] = []
+    for n in counts:
+        if n not in present:
+            raise InvalidInputError(
+                f"count {n} has no member in the Pareto set of solver {result.solver!r} (counts "
+                f"{', '.join(map(str, present))}); pass one of them or --all-counts"
+            )
+        index = _best_of_count(result, n)
+        if index not in chosen:
+            chosen.append(index)
+    return chosen
+
+
+def _best_of_count(result: Result, n: int) -> int:
+    members = np.flatnonzero(result.counts == n)
+    feasible = members[result.feasible[members]]
+    pool = feasible if feasible.size else members
+    return int(pool[np.argmin(result.avg_peb_m[pool])])
+
+
+def build_plan(
+    run: ResultFile,
+    scenario: Scenario,
+    solver: str | None = None,
+    counts: Sequence[int] = (),
+    all_counts: bool = False,
+) -> ExportPlan:
+    """Gather what an export shows (see the module notes).
+
+    Parameters
+    ----------
+    run : ResultFile
+    scenario : Scenario
+        The scenario the run was made for (check it with :func:`check_scenario`).
+    solver : str, optional
+        Default the file's first solver.
+    counts, all_counts
+        The members to export (see :func:`chosen_members`).
+
+    Raises
+    ------
+    InvalidInputError
+        For a solver the file does not hold or members that cannot be chosen.
+    DataFileError
+        If the recorded problem settings do not fit the scenario.
+    """
+    name = run.solvers[0] if solver is None else solver
+    if name not in run.results:
+        raise InvalidInputError(
+            f"result file {run.path} holds no solver {name!r}; pass --solver with one of "
+            f"{', '.join(run.solvers)}"
+        )
+    result = run.results[name]
+    members = chosen_members(result, counts, all_counts)
+    problem = problem_from_settings(scenario, run.problem)
+    ecef = [result.positions["ecef_m"][i, : result.counts[i]] for i in members]
+    peb_m = _receiver_peb_m(problem, [np.zeros((0, 3)), *ecef])
+    roi = scenario.roi_indices
+    return ExportPlan(
+        result_file=Path(run.path).name,
+        solver=name,
+        scenario_file=run.scenario_file,
+        scenario_sha256=run.scenario_sha256,
+        threshold_m=float(problem.threshold_m),
+        center_lla=np.asarray(scenario.center_lla, float),
+        receiver_ids=tuple(scenario.receiver_ids[i] for i in roi),
+        receivers_lla=np.asarray(scenario.receivers_lla, float)[roi],
+        sat_only_peb_m=peb_m[0],
+        configurations=tuple(
+            _configuration(result, i, pos, peb)
+            for i, pos, peb in zip(members, ecef, peb_m[1:], strict=True)
+        ),
+    )
+
+
+def _receiver_peb_m(
+    problem: PlacementProblem, configurations: list[NDArray[np.float64]]
+) -> NDArray[np.float64]:
+    """(P, R): each configuration's PEB per ROI receiver, averaged over the snapshots."""
+    _, each = problem.avg_peb(configurations, per_receiver=True)
+    return np.asarray(each).mean(axis=1)
+
+
+def _configuration(
+    result: Result, index: int, ecef_m: NDArray[np.float64], receiver_peb_m: NDArray[np.float64]
+) -> ExportedConfiguration:
+    n = int(result.counts[index])
+    lat_deg, lon_deg, _ = ecef_to_lla(ecef_m)
+    assert result.elite is not None  # chosen_members refuses a result without one
+    return ExportedConfiguration(
+        member_index=index,
+        count=n,
+        avg_peb_m=float(result.avg_peb_m[index]),
+        feasible=bool(result.feasible[index]),
+        elite=index == int(result.elite.index),
+        lat_deg=lat_deg,
+        lon_deg=lon_deg,
+        alt_m=result.positions["alt_m"][index, :n].copy(),
+        az_deg=result.positions["az_deg"][index, :n].copy(),
+        el_deg=result.positions["el_deg"][index, :n].copy(),
+        receiver_peb_m=receiver_peb_m,
+    )
