@@ -37,6 +37,7 @@ from hapsmodel.files.result_file import (
 )
 from hapsmodel.problem import Elite, PlacementProblem
 from hapsmodel.ranging import ErrorPreset
+from hapsmodel.result_table import result_dataframe
 
 __all__ = [
     "RESULT_STATUSES",
@@ -198,6 +199,12 @@ class Result:
         for n in np.unique(self.counts[self.feasible]):
             best[int(n)] = float(self.F[(self.counts == n) & self.feasible, 0].min())
         return best
+
+    def to_dataframe(self) -> Any:
+        """The Pareto set as a pandas DataFrame, one row per member and HAPS (columns in
+        :data:`hapsmodel.result_table.COLUMNS`); needs ``pip install "hapsmodel[dataframe]"``.
+        """
+        return result_dataframe(self)
 
     def save(self, path: str | Path, problem: PlacementProblem, scenario_path: str | Path) -> None:
         """Write this result alone to a result file, atomically.
