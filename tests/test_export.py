@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import math
 import xml.etree.ElementTree as ET
@@ -56,8 +57,20 @@ def work(tmp_path_factory: pytest.TempPathFactory) -> Path:
     with --all-counts."""
     folder = tmp_path_factory.mktemp("export")
     run = folder / "run.h5"
-    _main("solve", DEMO_H5, "--solver", SOLVER, "--solver", "mopso", "--generations", 2,
-          "--pop-size", 8, "-o", run)  # fmt: skip
+    _main(
+        "solve",
+        DEMO_H5,
+        "--solver",
+        SOLVER,
+        "--solver",
+        "mopso",
+        "--generations",
+        2,
+        "--pop-size",
+        8,
+        "-o",
+        run,
+    )
     for fmt in ("geojson", "kml", "czml", "csv"):
         _main("export", run, "--scenario", DEMO_H5, "--all-counts", "-o", folder / f"all.{fmt}")
     return folder
@@ -83,8 +96,16 @@ def scenario() -> Scenario:
     return Scenario.load(DEMO_H5)
 
 
+@functools.cache
 def _geojson(path: Path) -> dict[str, Any]:
+    """A written GeoJSON file, parsed once (tests only read it)."""
     return json.loads(path.read_text())
+
+
+@functools.cache
+def _kml(path: Path) -> ET.Element:
+    """A written KML file's root element, parsed once."""
+    return ET.parse(path).getroot()
 
 
 def _features(doc: dict[str, Any], kind: str) -> list[dict[str, Any]]:
@@ -109,7 +130,7 @@ def rfc7946_problems(doc: Any) -> list[str]:
         if not isinstance(feature, dict) or feature.get("type") != "Feature":
             problems.append(f"feature {i} is not a Feature")
             continue
-        if "crs" in feature or not isinstance(feature.get("properties"), dict | None):
+        if "crs" in feature or not isinstance(feature.get("properties", 0), dict | None):
             problems.append(f"feature {i}: crs member or properties not an object/null")
         geometry = feature.get("geometry")
         if not isinstance(geometry, dict) or geometry.get("type") != "Point":
@@ -129,18 +150,27 @@ def test_the_rfc7946_validator_rejects_broken_documents() -> None:
     good = {
         "type": "FeatureCollection",
         "features": [
-            {"type": "Feature", "geometry": {"type": "Point", "coordinates": [-74.0, 40.7, 5.0]},
-             "properties": {}}  # fmt: skip
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [-74.0, 40.7, 5.0]},
+                "properties": {},
+            }
         ],
     }
     assert rfc7946_problems(good) == []
-    point = good["features"][0]["geometry"]
+    feature = good["features"][0]
+
+    def at(position: list[Any]) -> dict[str, Any]:
+        geometry = {"type": "Point", "coordinates": position}
+        return good | {"features": [feature | {"geometry": geometry}]}
+
     broken = [
         good | {"crs": {"type": "name"}},
         good | {"type": "Feature"},
-        good | {"features": [{"type": "Feature", "geometry": point | {"coordinates": [40.7, -174.0]}}]},  # noqa: E501
-        good | {"features": [{"type": "Feature", "geometry": point | {"coordinates": [1, 2, 3, 4]}}]},  # noqa: E501
-        good | {"features": [{"type": "Feature", "geometry": point | {"coordinates": [1, "2"]}}]},
+        good | {"features": [{"type": "Feature", "geometry": feature["geometry"]}]},
+        at([40.7, -174.0]),  # lat, lon swapped
+        at([1.0, 2.0, 3.0, 4.0]),
+        at([1.0, "2"]),
     ]
     assert all(len(rfc7946_problems(doc)) == 1 for doc in broken)
 
@@ -164,18 +194,24 @@ def test_geojson_matches_a_json_schema_too(work: Path) -> None:
         "not": {"required": ["crs"]},
         "properties": {
             "type": {"const": "FeatureCollection"},
-            "features": {"type": "array", "items": {
-                "type": "object", "required": ["type", "geometry", "properties"],
-                "properties": {
-                    "type": {"const": "Feature"},
-                    "properties": {"type": ["object", "null"]},
-                    "geometry": {"type": "object", "required": ["type", "coordinates"],
-                                 "properties": {"type": {"const": "Point"},
-                                                "coordinates": position}},
+            "features": {
+                "type": "array",
+                "items": {
+                    "type": "object",
+                    "required": ["type", "geometry", "properties"],
+                    "properties": {
+                        "type": {"const": "Feature"},
+                        "properties": {"type": ["object", "null"]},
+                        "geometry": {
+                            "type": "object",
+                            "required": ["type", "coordinates"],
+                            "properties": {"type": {"const": "Point"}, "coordinates": position},
+                        },
+                    },
                 },
-            }},
+            },
         },
-    }  # fmt: skip
+    }
     jsonschema.validate(_geojson(work / "all.geojson"), schema)
 
 
@@ -210,7 +246,9 @@ def test_receivers_and_center_are_the_scenarios(work: Path, scenario: Scenario) 
     roi = scenario.roi_indices
     receivers = _features(doc, "receiver")
     first = [f for f in receivers if f["properties"]["member_index"] == 0]
-    assert [f["properties"]["receiver_id"] for f in first] == [scenario.receiver_ids[i] for i in roi]
+    assert [f["properties"]["receiver_id"] for f in first] == [
+        scenario.receiver_ids[i] for i in roi
+    ]
     lon_lat = np.array([f["geometry"]["coordinates"][:2] for f in first])
     np.testing.assert_allclose(lon_lat, scenario.receivers_lla[roi][:, [1, 0]], atol=1e-12)
     (center,) = _features(doc, "center")
@@ -221,7 +259,7 @@ def test_receivers_and_center_are_the_scenarios(work: Path, scenario: Scenario) 
 def test_kml_parses_and_holds_the_result_files_positions(
     work: Path, stored: dict[str, Any], scenario: Scenario
 ) -> None:
-    root = ET.parse(work / "all.kml").getroot()
+    root = _kml(work / "all.kml")
     assert root.tag == f"{KML}kml"
     document = root.find(f"{KML}Document")
     styles = {s.get("id"): s for s in document.findall(f"{KML}Style")}
@@ -250,7 +288,7 @@ def test_kml_parses_and_holds_the_result_files_positions(
 
 def test_kml_receiver_styles_step_with_the_peb(work: Path) -> None:
     scale = _geojson(work / "all.geojson")["hapsmodel"]["peb_colors"]  # the same plan's scale
-    root = ET.parse(work / "all.kml").getroot()
+    root = _kml(work / "all.kml")
     pairs = []
     for mark in root.iter(f"{KML}Placemark"):
         data = {d.get("name"): d.find(f"{KML}value").text for d in mark.iter(f"{KML}Data")}
@@ -364,14 +402,24 @@ def test_default_is_the_elite_and_counts_pick_their_best_member(
     counts = sorted(set(stored["count"].tolist()))[:2]
     args = [a for n in reversed(counts) for a in ("--count", n)]
     _main("export", work / "run.h5", "--scenario", DEMO_H5, *args, "-o", work / "counts.geojson")
-    best = [int(np.argmin(np.where(stored["count"] == n, stored["avg_peb_m"], np.inf)))
-            for n in reversed(counts)]  # fmt: skip
+    best = [
+        int(np.argmin(np.where(stored["count"] == n, stored["avg_peb_m"], np.inf)))
+        for n in reversed(counts)
+    ]
     assert _members(work / "counts.geojson") == best
 
 
 def test_solver_option_exports_that_solvers_plan(work: Path) -> None:
-    _main("export", work / "run.h5", "--scenario", DEMO_H5, "--solver", "mopso",
-          "-o", work / "mopso.geojson")  # fmt: skip
+    _main(
+        "export",
+        work / "run.h5",
+        "--scenario",
+        DEMO_H5,
+        "--solver",
+        "mopso",
+        "-o",
+        work / "mopso.geojson",
+    )
     doc = _geojson(work / "mopso.geojson")
     assert doc["hapsmodel"]["solver"] == "mopso"
     with h5py.File(work / "run.h5", "r") as f:
@@ -385,8 +433,9 @@ def test_scenario_beside_the_result_is_found(work: Path, capsys: pytest.CaptureF
     folder.mkdir()
     (folder / "run.h5").write_bytes((work / "run.h5").read_bytes())
     (folder / "demo.h5").write_bytes(DEMO_H5.read_bytes())
-    code, out, _ = _run(capsys, "export", folder / "run.h5", "--format", "csv",
-                        "-o", folder / "x.csv")  # fmt: skip
+    code, out, _ = _run(
+        capsys, "export", folder / "run.h5", "--format", "csv", "-o", folder / "x.csv"
+    )
     assert code == 0 and "wrote" in out and (folder / "x.csv").stat().st_size > 1000
 
 
@@ -435,8 +484,16 @@ def test_bad_input_is_one_line_exit_2_and_touches_nothing(
 def test_force_exports_with_another_scenario_and_warns(
     work: Path, other_scenario: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    code, out, err = _run(capsys, "export", work / "run.h5", "--scenario", other_scenario,
-                          "--force", "-o", work / "forced.csv")  # fmt: skip
+    code, _, err = _run(
+        capsys,
+        "export",
+        work / "run.h5",
+        "--scenario",
+        other_scenario,
+        "--force",
+        "-o",
+        work / "forced.csv",
+    )
     assert code == 0 and err.startswith("warning: ") and "--force" in err
     assert (work / "forced.csv").read_text() == _export_text(work, "csv")
 
