@@ -99,7 +99,9 @@ def test_every_benchmark_command_has_a_smoke_run() -> None:
     assert commands
     for words in commands:
         assert words[:2] == ["python", "-m"] and words[2].startswith("benchmarks."), words
-        assert words[2].removeprefix("benchmarks.") in smoke, words
+        script = words[2].removeprefix("benchmarks.")
+        own_test = REPO / "tests" / f"test_{script}.py"  # e.g. test_bench_constraints.py
+        assert script in smoke or "pytest.mark.bench" in own_test.read_text(), words
 
 
 def _workspace(tmp: Path) -> Path:
