@@ -15,13 +15,11 @@ from __future__ import annotations
 
 import csv
 import io
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from hapsmodel.comparison import COUNT_METRICS, SOLVER_METRICS
-from hapsmodel.exceptions import DataFileError
+from hapsmodel.files.atomic import atomic_write_text
 
 __all__ = ["CSV_COLUMNS", "format_summary_csv", "format_summary_markdown", "write_summary"]
 
@@ -191,27 +189,6 @@ def format_summary_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically: a temporary file beside it, then a rename."""
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as err:
-        raise DataFileError(
-            f"cannot write {path} ({err.strerror or err}); check the free space and the write "
-            f"permission of {path.parent}"
-        ) from None
-    finally:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-
-
 def write_summary(folder: Path, summary: dict[str, Any]) -> tuple[Path, Path]:
     """Write ``summary.csv`` and ``summary.md`` into ``folder``, each atomically.
 
@@ -221,6 +198,6 @@ def write_summary(folder: Path, summary: dict[str, Any]) -> tuple[Path, Path]:
         If the folder refuses the write.
     """
     paths = folder / "summary.csv", folder / "summary.md"
-    _write_text(paths[0], format_summary_csv(summary))
-    _write_text(paths[1], format_summary_markdown(summary))
+    atomic_write_text(paths[0], format_summary_csv(summary))
+    atomic_write_text(paths[1], format_summary_markdown(summary))
     return paths
