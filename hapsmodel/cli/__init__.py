@@ -18,6 +18,7 @@ from hapsmodel.cli.build import build
 from hapsmodel.cli.compare import compare
 from hapsmodel.cli.evaluate import evaluate
 from hapsmodel.cli.info import info
+from hapsmodel.cli.report import report
 from hapsmodel.cli.solve import solve
 from hapsmodel.exceptions import HapsmodelError
 
@@ -32,11 +33,11 @@ def cli() -> None:
 
     Build a scenario once (city, receivers, skyline masks, GPS orbits, error models), then
     solve for how many HAPS to fly and where, evaluate configurations over a day, and compare
-    solvers over scenarios, error presets and seeds.
+    solvers over scenarios, error presets and seeds; report runs as figures and pages.
     """
 
 
-for _command in (build, info, evaluate, solve, compare):
+for _command in (build, info, evaluate, solve, compare, report):
     cli.add_command(_command)
 
 

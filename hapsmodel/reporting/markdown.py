@@ -1,0 +1,61 @@
+"""The text of ``report.md``: what was reported, the figures (as image links) with their
+captions, the skipped figures and why, and the comparison's tables."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hapsmodel.comparison_report import format_summary_markdown
+from hapsmodel.reporting.figure_set import ReportFigure, Skipped
+from hapsmodel.reporting.inputs import ReportInputs
+
+__all__ = ["report_markdown"]
+
+
+def _tables(summary: dict[str, Any]) -> list[str]:
+    """The comparison's Markdown tables, their headings one level down."""
+    lines = []
+    for line in format_summary_markdown(summary).splitlines():
+        if line.startswith("# "):
+            line = "## Tables"
+        elif line.startswith("#"):
+            line = "#" + line
+        lines.append(line)
+    return lines
+
+
+def _head(data: ReportInputs) -> list[str]:
+    p = data.problem
+    solvers = sorted({c.solver for c in data.cells})
+    sources = ", ".join(f"`{path}`" for path in data.sources[:6])
+    more = f" and {len(data.sources) - 6} more" if len(data.sources) > 6 else ""
+    lines = [
+        "# hapsmodel report",
+        "",
+        f"Runs: {len(data.cells)} ({', '.join(solvers)}) from {sources}{more}.",
+        "",
+        f"Scenario: `{data.scenario_path}` ({data.scenario.n_receivers} receivers, "
+        f"{int(data.scenario.roi.sum())} in the ROI, {data.scenario.epochs_unix_s.size} epochs). "
+        f"Problem: {p.n_haps[0]}..{p.n_haps[1]} HAPS, tau {p.threshold_m:g} m, "
+        f"{p.errors.name} errors, {p.snapshot_indices.size} snapshots.",
+    ]
+    for warning in data.warnings:
+        lines += ["", f"**Warning:** {warning}"]
+    return lines
+
+
+def report_markdown(
+    data: ReportInputs,
+    made: list[ReportFigure],
+    skipped: list[Skipped],
+    summary: dict[str, Any],
+) -> str:
+    """The text of ``report.md``; images are linked by file name (beside the report)."""
+    lines = [*_head(data), "", "## Figures"]
+    for fig in made:
+        lines += ["", f"### {fig.title}", "", f"![{fig.title}]({fig.file})", "", fig.caption]
+    if skipped:
+        lines += ["", "## Skipped figures", ""]
+        lines += [f"* {s.title} (`{s.file}`): {s.reason}." for s in skipped]
+    lines += ["", *_tables(summary)]
+    return "\n".join(lines) + "\n"
