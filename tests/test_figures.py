@@ -1,0 +1,112 @@
+"""The figure functions from Python: they return Figures whose drawn data are the inputs' numbers,
+the overlap rule of the skyplots, and the page converter of the report."""
+
+from __future__ import annotations
+
+import ast
+import base64
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from hapsmodel import figures
+from hapsmodel.figures.sky import overlaps
+from hapsmodel.reporting.html import report_html
+
+FIGURES_DIR = Path(__file__).resolve().parents[1] / "hapsmodel" / "figures"
+
+
+def _spread(median: float, lo: float, hi: float) -> dict[str, float]:
+    return {"median": median, "min": lo, "max": hi, "seeds": 3}
+
+
+def _summary() -> dict:
+    """A comparison summary entry of two solvers over counts 1..3 (greedy lacks count 2)."""
+    metrics = ("avg_peb_m", "day_mean_reduction_pct", "day_std_reduction_pct",
+               "day_rms_reduction_pct", "day_cv_reduction_pct")  # fmt: skip
+
+    def counts(pebs: dict[int, float]) -> dict[int, dict]:
+        value = {m: (lambda v, m=m: v if m == "avg_peb_m" else 100.0 - v) for m in metrics}
+        return {n: {m: _spread(value[m](v), value[m](v) - 1, value[m](v) + 2) for m in metrics}
+                for n, v in pebs.items()}  # fmt: skip
+
+    return {
+        "scenario": "demo", "errors": "baseline", "n_min": 1, "n_max": 3, "threshold_m": 18.0,
+        "snapshots": 10, "epochs": 97, "sat_only": {"avg_peb_m": 68.9},
+        "solvers": [
+            {"solver": "asdnsga2", "dth": 0.5, "counts": counts({1: 41.0, 2: 27.5, 3: 22.4})},
+            {"solver": "greedy", "dth": None, "counts": counts({1: 43.5, 3: 23.9})},
+        ],
+    }  # fmt: skip
+
+
+def test_pareto_fronts_draw_the_medians_with_their_spread() -> None:
+    fig = figures.pareto_fronts(_summary())
+    assert isinstance(fig, Figure)
+    ax = fig.axes[0]
+    first, second = ax.containers[:2]
+    assert np.allclose(first.lines[0].get_ydata(), [41.0, 27.5, 22.4])
+    assert np.allclose(second.lines[0].get_ydata(), [43.5, 23.9])
+    assert np.allclose(np.round(second.lines[0].get_xdata()), [1, 3])
+    levels = sorted(line.get_ydata()[0] for line in ax.lines if list(line.get_xdata()) == [0, 1])
+    assert levels == [18.0, 68.9]  # tau and the satellites alone
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["satellites alone (68.9 m)", "tau (18 m)", "asdnsga2 dth 0.5", "greedy"]
+
+
+def test_reduction_bars_show_each_metric_per_count() -> None:
+    fig = figures.reduction_bars(_summary())
+    heights = [[round(p.get_height(), 6) for p in c] for c in fig.axes[0].containers
+               if hasattr(c, "patches")]  # fmt: skip
+    assert heights == [[59.0, 72.5, 77.6], [56.5, 76.1]]
+
+
+def test_overlaps_are_within_the_angle_only() -> None:
+    az_deg = np.array([10.0, 11.0, 200.0, 0.0])
+    el_deg = np.array([30.0, 30.0, 30.0, 89.5])
+    # 1 deg of azimuth at 30 deg elevation is 0.866 deg of arc; near the zenith azimuth hardly
+    # matters, so HAPS 4 is 60 deg from HAPS 1 and 2
+    assert overlaps(az_deg, el_deg, 2.0).tolist() == [True, True, False, False]
+    assert overlaps(az_deg, el_deg, 0.8).tolist() == [False, False, False, False]
+    assert overlaps(np.array([5.0]), np.array([40.0]), 2.0).tolist() == [False]
+
+
+def test_skyplots_ring_overlapping_haps() -> None:
+    sky = {"a": {2: ([10.0, 200.0], [30.0, 40.0])}, "b": {2: ([11.0, 90.0], [30.0, 50.0])}}
+    fig = figures.configuration_skyplots(sky, [2], mask_deg=10.0)
+    rings = [c for c in fig.axes[0].collections if c.get_label().startswith("overlap")]
+    assert len(rings) == 1
+    radius = np.sort(rings[0].get_offsets()[:, 1])
+    assert np.allclose(radius, [60.0, 60.0])  # both HAPS at el 30 deg, 90 - 30
+
+
+def test_history_figures_plot_the_history() -> None:
+    history = [
+        {"generation": g, "runtime_s": 0.5 * g, "best_by_count": {2: 30.0 - g},
+         "elite_count": 2, "elite_peb_m": 30.0 - g, "elite_gdop": 2.0}
+        for g in (1, 2, 3)
+    ]  # fmt: skip
+    line = figures.runtime_history({"s": history}).axes[0].lines[0]
+    assert line.get_ydata().tolist() == [0.5, 1.0, 1.5]
+    conv = figures.convergence({"s": history}, [2, 3], threshold_m=18.0)
+    assert conv.axes[0].lines[0].get_ydata().tolist() == [29.0, 28.0, 27.0]
+    assert np.isnan(conv.axes[1].lines[0].get_ydata()).all()  # no 3-HAPS member
+
+
+def test_no_module_uses_pyplot() -> None:
+    for path in FIGURES_DIR.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+        names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+        assert not [n for n in names if "pyplot" in n], path.name
+
+
+def test_page_embeds_images_and_escapes_text() -> None:
+    png = b"\x89PNG fake bytes"
+    text = "# T <1>\n\n![a fig](a.png)\n\n| x | y |\n|---|---|\n| 1 | `c` |\n\n* **b** item\n"
+    page = report_html(text, {"a.png": png})
+    assert "<h1>T &lt;1&gt;</h1>" in page
+    assert f'src="data:image/png;base64,{base64.b64encode(png).decode()}"' in page
+    assert "<th>x</th><th>y</th>" in page and "<td><code>c</code></td>" in page
+    assert "<li><strong>b</strong> item</li>" in page

@@ -1,0 +1,205 @@
+"""``hapsmodel report`` end to end: a report of a short demo ``solve`` and of a short
+``compare`` (every figure a non-blank PNG of sensible size, the tables' numbers those of the
+runs, a self-contained page), a greedy-only cell (the history figures skipped and said so),
+a scenario that is not the recorded one (refused, or accepted with --force and a warning) and
+unusable outputs (one line, exit code 2). The page's check in headless Chromium is in
+``test_report_browser.py``."""
+
+from __future__ import annotations
+
+import base64
+import re
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from hapsmodel.cli import main
+from hapsmodel.exceptions import DataFileError
+from hapsmodel.files.atomic import atomic_write_bytes
+from hapsmodel.reporting.figure_set import FIGURE_FILES
+from hapsmodel.result import read_results
+
+DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
+HISTORY_FIGURES = ("convergence.png", "elite_history.png", "runtime.png")
+SMALL = ["--generations", "2", "--pop-size", "8", "--n-max", "4"]
+
+
+def _cli(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(a) for a in args])
+    out = capsys.readouterr()
+    return int(exit_info.value.code), out.out, out.err
+
+
+def _run(*args: object) -> None:
+    """Run a command that must succeed (module fixtures cannot use capsys)."""
+    with pytest.raises(SystemExit) as exit_info:
+        main([str(a) for a in args])
+    assert exit_info.value.code == 0
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """A short demo solve, a short compare (asdnsga2 and greedy) and their reports."""
+    root = tmp_path_factory.mktemp("report")
+    solve_h5, compare_dir = root / "solve.h5", root / "compare"
+    _run("solve", DEMO_H5, *SMALL, "-o", solve_h5)
+    _run("compare", DEMO_H5, "--solver", "asdnsga2,greedy", "--seeds", "1", *SMALL,
+         "--grid-az-deg", "45", "--grid-el-deg", "20", "-o", compare_dir)  # fmt: skip
+    _run("report", solve_h5, "--scenario", DEMO_H5, "-o", root / "solve_report")
+    _run("report", compare_dir, "--scenario", DEMO_H5, "-o", root / "compare_report")
+    return {
+        "solve": solve_h5,
+        "compare": compare_dir,
+        "solve_report": root / "solve_report",
+        "compare_report": root / "compare_report",
+        "root": root,
+    }
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    """Width and height from a PNG's IHDR chunk (after checking the signature)."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n", f"{path.name} is not a PNG"
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def _assert_figure_png(path: Path) -> None:
+    """A PNG of sensible size that is not blank: many colours, a fair share of ink."""
+    width, height = _png_size(path)
+    assert 500 <= width <= 2500 and 300 <= height <= 2500, (path.name, width, height)
+    pixels = imread(path)[..., :3]
+    assert pixels.shape[:2] == (height, width)
+    ink = np.mean(pixels.min(axis=-1) < 0.9)
+    colours = np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0]
+    assert ink > 0.02 and colours > 50, (path.name, ink, colours)
+
+
+@pytest.mark.parametrize("which", ["solve_report", "compare_report"])
+def test_every_figure_is_a_nonblank_png(runs: dict[str, Path], which: str) -> None:
+    folder = runs[which]
+    for name in FIGURE_FILES:
+        _assert_figure_png(folder / name)
+    text = (folder / "report.md").read_text()
+    assert [m for m in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)] == list(FIGURE_FILES)
+    assert "Skipped figures" not in text
+
+
+def test_page_is_self_contained_with_every_image(runs: dict[str, Path]) -> None:
+    folder = runs["compare_report"]
+    page = (folder / "report.html").read_text()
+    assert '<meta name="viewport" content="width=device-width, initial-scale=1">' in page
+    assert "max-width: 100%" in page and "<script" not in page
+    assert not re.search(r"""(src|href)=["'](https?:|//)""", page)
+    embedded = re.findall(r'<img alt="[^"]*" src="data:image/png;base64,([^"]+)">', page)
+    assert [base64.b64decode(data) for data in embedded] == [
+        (folder / name).read_bytes() for name in FIGURE_FILES
+    ]
+
+
+def test_tables_hold_the_runs_numbers(runs: dict[str, Path]) -> None:
+    text = (runs["solve_report"] / "report.md").read_text()
+    for solver, result in read_results(runs["solve"]).results.items():
+        best = result.best_by_count()
+        cells = [f"{best[n]:.3f}" if n in best else "-" for n in range(1, 5)]
+        assert f"| {solver} | - | {' | '.join(cells)} |" in text
+    # the compare report's tables are compare's own summary.md, row for row
+    report = (runs["compare_report"] / "report.md").read_text()
+    rows = [r for r in (runs["compare"] / "summary.md").read_text().splitlines() if r[:1] == "|"]
+    assert len(rows) > 10 and all(row in report for row in rows)
+    assert re.search(r"\| greedy \| - \| 1 \| 0 \| 0\.\d{4} \|", report)
+
+
+def test_generation_history_left_out_for_greedy(runs: dict[str, Path]) -> None:
+    text = (runs["compare_report"] / "report.md").read_text()
+    assert text.count("Not shown (no generation history): greedy.") == len(HISTORY_FIGURES)
+
+
+def test_greedy_only_with_another_scenario_forced(
+    runs: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    cell = runs["compare"] / "cells" / "demo__baseline__greedy__seed0.h5"
+    other = runs["root"] / "demo.h5"  # the recorded name, but other bytes
+    shutil.copy(DEMO_H5, other)
+    with h5py.File(other, "a") as h5:
+        h5.attrs["note"] = "changed"
+    out_dir = runs["root"] / "greedy_report"
+    code, _, err = _cli(capsys, "report", cell, "--scenario", other, "-o", out_dir)
+    assert code == 2 and not out_dir.exists()
+    assert err.count("\n") == 1 and "is not the file the results were made for" in err
+    assert "--force" in err and "Traceback" not in err
+    code, out, err = _cli(capsys, "report", cell, "--scenario", other, "--force", "-o", out_dir)
+    assert code == 0 and err.startswith("warning: scenario") and "--force" in err
+    for name in HISTORY_FIGURES:
+        assert f"skipped {name}: no solver of the inputs has a generation history (greedy" in out
+        assert not (out_dir / name).exists()
+    made = [name for name in FIGURE_FILES if name not in HISTORY_FIGURES]
+    for name in made:
+        _assert_figure_png(out_dir / name)
+    text = (out_dir / "report.md").read_text()
+    assert "## Skipped figures" in text and "**Warning:** scenario" in text
+    assert text.count("generation history (greedy run steps of another kind)") == 3
+
+
+def test_recorded_scenario_is_found_beside_the_results(
+    runs: dict[str, Path], capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    result = tmp_path / "solve.h5"
+    shutil.copy(runs["solve"], result)
+    code, _, err = _cli(capsys, "report", result, "-o", tmp_path / "out")
+    assert code == 2 and "demo.h5" in err and "--scenario PATH" in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("output", "message"),
+    [
+        ("a_file", "is a file; pass a folder for the report"),
+        ("a_file/sub", "cannot write the report into"),
+    ],
+)
+def test_unusable_output_is_refused(
+    runs: dict[str, Path], capsys: pytest.CaptureFixture[str], tmp_path: Path, output: str,
+    message: str,
+) -> None:  # fmt: skip
+    (tmp_path / "a_file").write_text("x")
+    code, _, err = _cli(capsys, "report", runs["solve"], "--scenario", DEMO_H5, "-o",
+                        tmp_path / output)  # fmt: skip
+    assert code == 2 and message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["missing.h5"], "missing.h5 does not exist"),
+        (["--counts", "2,x"], "--counts takes HAPS counts separated by commas"),
+        (["--counts", "7"], "--counts 7: no front holds a feasible configuration"),
+    ],
+)
+def test_bad_options_are_refused(
+    runs: dict[str, Path], capsys: pytest.CaptureFixture[str], tmp_path: Path, args: list[str],
+    message: str,
+) -> None:  # fmt: skip
+    inputs = [] if args[0].endswith(".h5") else [runs["solve"]]
+    code, _, err = _cli(capsys, "report", *inputs, *args, "--scenario", DEMO_H5, "-o",
+                        tmp_path / "out")  # fmt: skip
+    assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_refused_atomic_write_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    target = tmp_path / "x.png"
+    atomic_write_bytes(target, b"old")
+
+    def refuse(*_args: object) -> None:
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("hapsmodel.files.atomic.os.replace", refuse)
+    with pytest.raises(DataFileError, match=r"cannot write .*x\.png \(Permission denied\)"):
+        atomic_write_bytes(target, b"new")
+    assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["x.png"]
