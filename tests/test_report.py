@@ -2,12 +2,14 @@
 ``compare`` (every figure a non-blank PNG of sensible size, the tables' numbers those of the
 runs, a self-contained page), a greedy-only cell (the history figures skipped and said so),
 a scenario that is not the recorded one (refused, or accepted with --force and a warning) and
-unusable outputs (one line, exit code 2). The page's check in headless Chromium is in
-``test_report_browser.py``."""
+unusable outputs (one line, exit code 2), and the page in headless Chromium (loads without
+console errors or broken images, on a phone's and a laptop's width)."""
 
 from __future__ import annotations
 
 import base64
+import io
+import os
 import re
 import shutil
 from pathlib import Path
@@ -72,10 +74,11 @@ def _assert_figure_png(path: Path) -> None:
     """A PNG of sensible size that is not blank: many colours, a fair share of ink."""
     width, height = _png_size(path)
     assert 500 <= width <= 2500 and 300 <= height <= 2500, (path.name, width, height)
-    pixels = imread(path)[..., :3]
+    pixels = (imread(path)[..., :3] * 255).astype(np.uint32)
     assert pixels.shape[:2] == (height, width)
-    ink = np.mean(pixels.min(axis=-1) < 0.9)
-    colours = np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0).shape[0]
+    ink = np.mean(pixels.min(axis=-1) < 230)
+    packed = (pixels[..., 0] << 16) | (pixels[..., 1] << 8) | pixels[..., 2]
+    colours = np.unique(packed).size
     assert ink > 0.02 and colours > 50, (path.name, ink, colours)
 
 
@@ -203,3 +206,51 @@ def test_refused_atomic_write_leaves_nothing(
     with pytest.raises(DataFileError, match=r"cannot write .*x\.png \(Permission denied\)"):
         atomic_write_bytes(target, b"new")
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["x.png"]
+
+
+CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Headless Chromium through selenium; skips when it is absent (fails instead when
+    HAPSMODEL_REQUIRE_BROWSER=1, as CI sets it)."""
+    missing = [str(p) for p in (CHROMIUM, CHROMEDRIVER) if not p.is_file()]
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        missing.append("the selenium package (pip install -e '.[dev]')")
+    if missing:
+        reason = f"headless-browser test needs {', '.join(missing)} (apt-get install chromium " \
+            "chromium-driver)"
+        if os.environ.get("HAPSMODEL_REQUIRE_BROWSER") == "1":
+            pytest.fail(f"{reason}; HAPSMODEL_REQUIRE_BROWSER=1, so this is an error")
+        pytest.skip(reason)
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    yield driver
+    driver.quit()
+
+
+@pytest.mark.parametrize(("width", "height"), [(390, 844), (1366, 768)])
+def test_page_loads_in_chromium(runs: dict[str, Path], browser, width: int, height: int) -> None:
+    browser.set_window_size(width, height)
+    browser.get((runs["compare_report"] / "report.html").resolve().as_uri())
+    assert browser.execute_script("return document.readyState") == "complete"
+    severe = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert severe == []
+    sizes = browser.execute_script(
+        "return Array.from(document.images).map(i => [i.complete, i.naturalWidth]);"
+    )
+    assert len(sizes) == len(FIGURE_FILES) and all(done and w > 0 for done, w in sizes)
+    # nothing wider than the screen: images shrink, wide tables scroll in their own box
+    page_width = browser.execute_script("return document.documentElement.scrollWidth")
+    view_width = browser.execute_script("return window.innerWidth")
+    assert page_width <= view_width
+    shot = imread(io.BytesIO(browser.get_screenshot_as_png()))[..., :3]
+    assert np.ptp(shot.reshape(-1, 3), axis=0).max() > 0.5  # not a single colour
