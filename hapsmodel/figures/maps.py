@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.collections import PolyCollection
-from matplotlib.colors import TwoSlopeNorm
+from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
@@ -95,9 +95,10 @@ def _frame(ax: Axes, points_enu: NDArray[np.float64]) -> None:
 
 def _haps_arrows(ax: Axes, centre: NDArray[np.float64], az_deg: ArrayLike, el_deg: ArrayLike,
                  extent_m: float) -> None:  # fmt: skip
-    """Arrows from the centre towards each HAPS's azimuth, labelled with its elevation."""
-    length = _ARROW_FRACTION * extent_m
+    """Arrows from the centre towards each HAPS's azimuth, as long as the horizontal part of
+    its direction (short for a HAPS near the zenith), labelled with its elevation."""
     for k, (az, el) in enumerate(zip(np.radians(az_deg), el_deg, strict=True)):
+        length = _ARROW_FRACTION * extent_m * max(float(np.cos(np.radians(el))), 0.1)
         dx, dy = length * np.sin(az), length * np.cos(az)
         ax.annotate("", (centre[0] + dx, centre[1] + dy), (centre[0], centre[1]),
                     arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.5})  # fmt: skip
@@ -105,12 +106,21 @@ def _haps_arrows(ax: Axes, centre: NDArray[np.float64], az_deg: ArrayLike, el_de
                 fontsize=7, ha="center", va="center")  # fmt: skip
 
 
+def _reduction_colours(reduction_pct: NDArray[np.float64]) -> dict[str, object]:
+    """Greens from 0 when every receiver gains, else red below and green above 0."""
+    low, top = (float(v) for v in np.percentile(reduction_pct, (2, 98)))
+    if low >= 0:
+        return {"cmap": "Greens", "norm": Normalize(0.0, max(top, 1.0))}
+    return {"cmap": "RdYlGn", "norm": TwoSlopeNorm(0.0, min(low, -1.0), max(top, 1.0))}
+
+
 def peb_maps(
     scenario: Scenario, problem: PlacementProblem, configuration_ecef_m: ArrayLike, label: str = ""
 ) -> Figure:
     """Two maps of the ROI receivers: their PEB (averaged over the problem's snapshots) with
     the configuration, and its reduction against the satellites alone (percent; positive =
-    better). Arrows from the region centre point to the HAPS (azimuth; elevation written)."""
+    better). Arrows from the region centre point to the HAPS (azimuth; elevation written;
+    the shorter, the higher)."""
     config = np.asarray(configuration_ecef_m, float).reshape(-1, 3)
     sat_m, haps_m = receiver_peb_m(problem, [np.zeros((0, 3)), config])
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -126,9 +136,7 @@ def peb_maps(
                         vmax=top)  # fmt: skip
     left.scatter(*rx[~finite, :2].T, marker="x", c="k", s=14, label="singular (inf)")
     fig.colorbar(dots, ax=left, label="PEB (m)", shrink=0.85)
-    low, top = np.percentile(reduction, (2, 98))
-    norm = TwoSlopeNorm(0.0, min(float(low), -1.0), max(float(top), 1.0))
-    bars = right.scatter(*rx[:, :2].T, c=reduction, s=12, cmap="RdYlGn", norm=norm)
+    bars = right.scatter(*rx[:, :2].T, c=reduction, s=12, **_reduction_colours(reduction))
     fig.colorbar(bars, ax=right, label="reduction vs satellites alone (%)", shrink=0.85)
     extent = float(np.ptp(rx[:, :2], axis=0).max(initial=1.0))
     for ax, title in ((left, "PEB per ROI receiver"), (right, "PEB reduction")):
