@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import io
+import json
 import os
 import re
 import shutil
@@ -20,9 +21,10 @@ import pytest
 from matplotlib.image import imread
 
 from hapsmodel.cli import main
-from hapsmodel.exceptions import DataFileError
+from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.atomic import atomic_write_bytes
 from hapsmodel.reporting.figure_set import FIGURE_FILES
+from hapsmodel.reporting.inputs import load_inputs
 from hapsmodel.result import read_results
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
@@ -254,3 +256,31 @@ def test_page_loads_in_chromium(runs: dict[str, Path], browser, width: int, heig
     assert page_width <= view_width
     shot = imread(io.BytesIO(browser.get_screenshot_as_png()))[..., :3]
     assert np.ptp(shot.reshape(-1, 3), axis=0).max() > 0.5  # not a single colour
+
+
+def test_inputs_find_the_recorded_scenario_and_name_cells(runs: dict[str, Path], tmp_path: Path
+                                                          ) -> None:  # fmt: skip
+    folder = tmp_path / "cmp"
+    (folder / "cells").mkdir(parents=True)
+    shutil.copy(DEMO_H5, folder / "demo.h5")  # the recorded name, in the comparison folder
+    cell = runs["compare"] / "cells" / "demo__baseline__asdnsga2__seed0.h5"
+    shutil.copy(cell, folder / "cells" / "demo__baseline__asdnsga2__dth0.3__seed2.h5")
+    data = load_inputs([folder])
+    assert data.scenario_path == folder / "demo.h5" and data.warnings == []
+    assert [(c.solver, c.dth, c.seed) for c in data.cells] == [("asdnsga2", 0.3, 2)]
+    assert data.problem.n_haps == (1, 4) and data.scenario.n_receivers == 2397
+    run = read_results(runs["solve"])
+    data = load_inputs([runs["solve"]], DEMO_H5)
+    assert [(c.solver, c.dth, c.seed) for c in data.cells] == [
+        (name, None, run.seed) for name in run.solvers
+    ]
+
+
+def test_inputs_of_two_problems_are_refused(runs: dict[str, Path], tmp_path: Path) -> None:
+    other = tmp_path / "tau20.h5"
+    shutil.copy(runs["solve"], other)
+    with h5py.File(other, "a") as h5:
+        problem = json.loads(h5.attrs["problem"])
+        h5.attrs["problem"] = json.dumps(problem | {"threshold_m": 20.0})
+    with pytest.raises(InvalidInputError, match="made for 2 different problems"):
+        load_inputs([runs["solve"], other], DEMO_H5)
