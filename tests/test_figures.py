@@ -1,5 +1,5 @@
-"""The figure functions from Python: they return Figures whose drawn data are the inputs' numbers,
-the overlap rule of the skyplots, and the page converter of the report."""
+"""The figure functions from Python: they return Figures whose drawn data are the inputs' (and
+the problem's) numbers, the overlap rule of the skyplots, and the page converter of the report."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from hapsmodel import figures
+from hapsmodel.day import day_statistics
 from hapsmodel.figures.sky import overlaps
+from hapsmodel.problem import PlacementProblem
 from hapsmodel.reporting.html import report_html
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "hapsmodel" / "figures"
@@ -110,3 +112,25 @@ def test_page_embeds_images_and_escapes_text() -> None:
     assert f'src="data:image/png;base64,{base64.b64encode(png).decode()}"' in page
     assert "<th>x</th><th>y</th>" in page and "<td><code>c</code></td>" in page
     assert "<li><strong>b</strong> item</li>" in page
+
+
+def test_scenario_figures_draw_the_problems_numbers(demo) -> None:
+    problem = PlacementProblem(demo, n_haps=(1, 4))
+    haps_ecef_m = problem.haps_at([0.0, 120.0, 240.0], [40.0] * 3, [20e3] * 3)
+    sat_m, haps_m = figures.receiver_peb_m(problem, [np.zeros((0, 3)), haps_ecef_m])
+    assert sat_m.shape == haps_m.shape == (int(demo.roi.sum()),)
+    # the average of the per-receiver means is the objective
+    expected = problem.avg_peb([np.zeros((0, 3)), haps_ecef_m])
+    assert np.allclose([sat_m.mean(), haps_m.mean()], expected, rtol=1e-12)
+    assert np.all(haps_m < sat_m)
+    left, right = figures.peb_maps(demo, problem, haps_ecef_m).axes[:2]
+    assert np.allclose(left.collections[0].get_array(), haps_m)
+    assert np.allclose(right.collections[0].get_array(), 100 * (1 - haps_m / sat_m))
+    day = figures.day_curves(problem, {"mine": haps_ecef_m}).axes[0]
+    sat_day = day_statistics(problem, np.zeros((0, 3))).per_epoch_m
+    assert day.lines[0].get_ydata().size == demo.epochs_unix_s.size == 97
+    assert np.allclose(day.lines[0].get_ydata(), sat_day)
+    marked = day.collections[0].get_offsets()[:, 1]
+    assert np.allclose(marked, sat_day[problem.snapshot_indices])
+    city = figures.city_map(demo).axes[0]
+    assert [len(c.get_offsets()) for c in city.collections[1:3]] == [2397 - 414, 414]
