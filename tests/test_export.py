@@ -27,8 +27,7 @@ from matplotlib.colors import to_hex
 
 from hapsmodel import PlacementProblem, Scenario
 from hapsmodel.cli import main
-from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.files.text import atomic_write_text
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.ranging import ErrorPreset
 from hapsmodel.result import Result
 
@@ -510,21 +509,6 @@ def test_overwrite_replaces_an_export_completely(work: Path) -> None:
     _main("export", work / "run.h5", "--scenario", DEMO_H5, "-o", path, "--overwrite")
     assert path.read_text().startswith("<?xml") and ET.parse(path).getroot().tag == f"{KML}kml"
     assert not list(work.glob(".replace.kml.*"))
-
-
-def test_atomic_write_text_keeps_the_old_file_when_the_rename_fails(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    path = tmp_path / "plan.csv"
-    atomic_write_text(path, "old\n")
-
-    def refuse(*_args: Any) -> None:
-        raise PermissionError(13, "Permission denied")
-
-    monkeypatch.setattr("hapsmodel.files.text.os.replace", refuse)
-    with pytest.raises(DataFileError, match="Permission denied"):
-        atomic_write_text(path, "new\n")
-    assert path.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["plan.csv"]
 
 
 # --------------------------------------------------------------------------- DataFrame

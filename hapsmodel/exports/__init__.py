@@ -27,7 +27,7 @@ from hapsmodel.exports.plan import (
     scenario_path_for,
 )
 from hapsmodel.exports.table import csv_text
-from hapsmodel.files.text import atomic_write_text
+from hapsmodel.files.atomic import atomic_write_text
 
 __all__ = [
     "FORMATS",
