@@ -355,6 +355,7 @@ def test_shibuya_receivers_are_the_45_surveyed_sites(shared_data: Path, tmp_path
     assert Scenario.load(tmp_path / "shibuya.h5").receiver_ids == scn.receiver_ids
 
 
+@pytest.mark.slow
 def test_embree_masks_equal_the_raster_on_50_manhattan_receivers(shared_data: Path) -> None:
     nyc = load_geojson(
         shared_data / "nyc-lower-manhattan-buildings" / "manhattan-skyline-smoke.geojson",

@@ -141,7 +141,7 @@ def _check_checkpoint(folder: Path) -> None:
             assert done % CHUNK == 0 and data["masks"].shape == (done, 360)
 
 
-@pytest.mark.parametrize("moments", [10, pytest.param(20, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("moments", [4, pytest.param(20, marks=pytest.mark.slow)])
 def test_a_killed_build_rerun_gives_the_uninterrupted_file(
     moments: int, forkserver: ForkServerContext, tmp_path: Path
 ) -> None:

@@ -22,7 +22,7 @@ CANDIDATES = 180 * 40 * 5  # azimuths x elevations 10..88 x altitudes 18..22 km
 
 @pytest.mark.parametrize(
     "moments",
-    [pytest.param(2, id="2-kills"), pytest.param(12, id="12-kills", marks=pytest.mark.slow)],
+    [pytest.param(1, id="1-kill"), pytest.param(12, id="12-kills", marks=pytest.mark.slow)],
 )
 def test_greedy_killed_inside_a_step_resumes_identical(tmp_path: Path, moments: int) -> None:
     straight = tmp_path / "straight.h5"

@@ -30,6 +30,7 @@ def _best_by_count(result: hm.Result) -> dict[int, float]:
     return out
 
 
+@pytest.mark.slow
 def test_metaheuristics_are_no_worse_than_greedy_at_every_count(shared_data: Path) -> None:
     prob = hm.PlacementProblem(build_scenario(load_spec(REPO / "scenarios" / "wallstreet.toml")))
     meta = run(prob, META, {"seed": 0})

@@ -139,6 +139,7 @@ def test_a_wide_count_range_prints_only_the_counts_on_a_front(
     assert rows == sorted(set(result.counts[result.feasible].tolist()))
 
 
+@pytest.mark.slow
 def test_warm_start_sdp_and_receiver_shards_through_solve(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

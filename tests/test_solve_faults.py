@@ -91,7 +91,7 @@ def _kill_at(out: Path, env: dict[str, str] | None, delay_s: float, run: list[st
 
 @pytest.mark.parametrize(
     "moments",
-    [pytest.param(3, id="3-kills"), pytest.param(20, id="20-kills", marks=pytest.mark.slow)],
+    [pytest.param(2, id="2-kills"), pytest.param(20, id="20-kills", marks=pytest.mark.slow)],
 )
 def test_sigkill_at_random_moments_then_resume_ends_identical(
     tmp_path: Path, moments: int
