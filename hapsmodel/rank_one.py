@@ -186,26 +186,20 @@ def _singular_sum(terms, singular, unit):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(parallel=True, fastmath=_FASTMATH, error_model="numpy", cache=True)
-def _means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
+def _means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, screen, out):  # type: ignore[no-untyped-def]
+    """Average PEB with each candidate added: the regular cells by :func:`_screened_sum`
+    (``screen``; ``current``'s inverse and PEB^2 float32) or :func:`_regular_sum`, the
+    singular ones by :func:`_singular_sum`."""
     terms, inv, peb_sq, singular = current
     n_t, n_r = peb_sq.shape
     for k in numba.prange(cand.shape[0]):
         unit, east_north = np.empty((4, n_r)), np.empty((2, n_r))
         haps_weights(cand[k, 0], cand[k, 1], cand[k, 2], rx, enu, sky_by_bin, sin_mask,
                      psi_los, psi_nlos, unit, east_north)  # fmt: skip
-        total = _regular_sum(inv, peb_sq, unit) + _singular_sum(terms, singular, unit)
-        out[k] = total / (n_t * n_r)
-
-
-@numba.njit(parallel=True, fastmath=_FASTMATH, error_model="numpy", cache=True)
-def _screened_means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    terms, inv, peb_sq, singular = current
-    n_t, n_r = peb_sq.shape
-    for k in numba.prange(cand.shape[0]):
-        unit, east_north = np.empty((4, n_r)), np.empty((2, n_r))
-        haps_weights(cand[k, 0], cand[k, 1], cand[k, 2], rx, enu, sky_by_bin, sin_mask,
-                     psi_los, psi_nlos, unit, east_north)  # fmt: skip
-        total = _screened_sum(inv, peb_sq, unit.astype(np.float32))
+        if screen:
+            total = _screened_sum(inv, peb_sq, unit.astype(np.float32))
+        else:
+            total = _regular_sum(inv, peb_sq, unit)
         out[k] = (total + _singular_sum(terms, singular, unit)) / (n_t * n_r)
 
 
@@ -245,10 +239,10 @@ def candidate_means(
     out = np.empty(len(cand))
     sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
     if screen:
-        kernel, inv, peb_sq = _screened_means, current.inverse_f32, current.peb_sq_f32
+        inv, peb_sq = current.inverse_f32, current.peb_sq_f32
     else:
-        kernel, inv, peb_sq = _means, current.inverse, current.peb_sq
+        inv, peb_sq = current.inverse, current.peb_sq
     state = (current.terms, inv, peb_sq, current.singular)
     rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
-    kernel(state, cand, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), out)
+    _means(state, cand, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), bool(screen), out)
     return out
