@@ -41,7 +41,7 @@ from hapsmodel.problem import PlacementProblem
 from hapsmodel.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
 from hapsmodel.solvers.registry import register
-from hapsmodel.solvers.search import HapsSearchProblem
+from hapsmodel.solvers.search import placement_of
 
 __all__ = ["SCREEN_CHECK", "SCREEN_MARGIN", "Greedy", "GreedyOptions", "allowed"]
 
@@ -126,12 +126,7 @@ class Greedy(Solver):
     @cached_property
     def placement(self) -> PlacementProblem:
         """The placement problem behind the search problem."""
-        if not isinstance(self.problem, HapsSearchProblem):
-            raise InvalidInputError(
-                "greedy places HAPS on the candidate grid of a region; give it a "
-                f"PlacementProblem, not a {type(self.problem).__name__}"
-            )
-        return self.problem.problem
+        return placement_of(self.problem, self.name)
 
     @cached_property
     def grid(self) -> CandidateGrid:

@@ -45,7 +45,7 @@ from hapsmodel.relaxation import (
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
 from hapsmodel.solvers.greedy import allowed
 from hapsmodel.solvers.registry import register
-from hapsmodel.solvers.search import HapsSearchProblem
+from hapsmodel.solvers.search import placement_of
 
 __all__ = ["Sdp", "SdpOptions"]
 
@@ -121,12 +121,7 @@ class Sdp(Solver):
     @cached_property
     def placement(self) -> PlacementProblem:
         """The placement problem behind the search problem."""
-        if not isinstance(self.problem, HapsSearchProblem):
-            raise InvalidInputError(
-                "sdp places HAPS on the candidate grid of a region; give it a "
-                f"PlacementProblem, not a {type(self.problem).__name__}"
-            )
-        return self.problem.problem
+        return placement_of(self.problem, self.name)
 
     @cached_property
     def candidates_m(self) -> NDArray[np.float64]:

@@ -33,7 +33,13 @@ from hapsmodel.result import Result
 
 _ELITES_REMEMBERED = 16  # elite GDOPs kept (a few per solver of a side-by-side run)
 
-__all__ = ["ContinuousProblem", "HapsSearchProblem", "SearchProblem", "as_search_problem"]
+__all__ = [
+    "ContinuousProblem",
+    "HapsSearchProblem",
+    "SearchProblem",
+    "as_search_problem",
+    "placement_of",
+]
 
 
 class SearchProblem:
@@ -356,3 +362,31 @@ def as_search_problem(problem: Any) -> SearchProblem:
         "solve needs a hapsmodel.PlacementProblem (or a solvers SearchProblem), got "
         f"{type(problem).__name__}"
     )
+
+
+def placement_of(problem: SearchProblem, solver: str) -> PlacementProblem:
+    """The placement problem behind ``problem``, for a solver that places HAPS on the
+    candidate grid of a region.
+
+    Parameters
+    ----------
+    problem : SearchProblem
+        The solver's problem.
+    solver : str
+        The solver's name (for the message).
+
+    Returns
+    -------
+    PlacementProblem
+
+    Raises
+    ------
+    InvalidInputError
+        When ``problem`` is not a :class:`HapsSearchProblem`.
+    """
+    if not isinstance(problem, HapsSearchProblem):
+        raise InvalidInputError(
+            f"{solver} places HAPS on the candidate grid of a region; give it a "
+            f"PlacementProblem, not a {type(problem).__name__}"
+        )
+    return problem.problem
