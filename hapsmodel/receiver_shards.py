@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, Shared
 from hapsmodel.objective import ReceiverSet, population_objective
 from hapsmodel.peb import SatelliteFim
+from hapsmodel.validation import whole_number
 
 __all__ = ["DEFAULT_SHARD_RECEIVERS", "ReceiverShards"]
 
@@ -79,13 +79,7 @@ class ReceiverShards:
         executor: Executor,
         shard_receivers: int = DEFAULT_SHARD_RECEIVERS,
     ) -> None:
-        if isinstance(shard_receivers, bool) or not isinstance(shard_receivers, int | np.integer):
-            raise InvalidInputError(
-                f"shard_receivers must be a whole number of receivers, got {shard_receivers!r}"
-            )
-        if shard_receivers < 1:
-            raise InvalidInputError(f"shard_receivers must be >= 1, got {shard_receivers}")
-        self.shard_receivers = int(shard_receivers)
+        self.shard_receivers = whole_number("shard_receivers", shard_receivers, 1)
         self.bounds = np.append(np.arange(0, receivers.n, self.shard_receivers), receivers.n)
         self.n_cells = satellites.n_snapshots * receivers.n
         shards = [_cut(satellites, receivers, lo, hi) for lo, hi in self.spans]

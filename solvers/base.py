@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.solvers.search import SearchProblem
+from hapsmodel.validation import real_number, whole_number  # re-exported for the solvers
 
 __all__ = [
     "RunHooks",
@@ -56,22 +57,6 @@ def check_seed(seed: Any) -> int:
     if not 0 <= int(seed) <= _SEED_MAX:
         raise InvalidInputError(f"seed must lie in 0..2**63-1, got {seed}")
     return int(seed)
-
-
-def whole_number(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int >= ``minimum``, or an InvalidInputError naming the option."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InvalidInputError(f"{name} must be a whole number >= {minimum}, got {value!r}")
-    if int(value) < minimum:
-        raise InvalidInputError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def real_number(name: str, value: Any) -> float:
-    """``value`` as a float, or an InvalidInputError naming the option."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InvalidInputError(f"{name} must be a number, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)

@@ -39,9 +39,10 @@ from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
 from hapsmodel.objective import ReceiverSet
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.rank_one import CurrentFim, candidate_means
-from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
+from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of
+from hapsmodel.validation import real_number, whole_number
 
 __all__ = ["SCREEN_CHECK", "SCREEN_MARGIN", "Greedy", "GreedyOptions", "allowed"]
 

@@ -28,10 +28,10 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Scenario
-from hapsmodel.solvers.base import real_number, whole_number
 from hapsmodel.solvers.batch import RunJob
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import solver_options
+from hapsmodel.validation import real_number, whole_number
 
 __all__ = ["DTH_OPTIONS", "Cell", "plan_matrix", "takes_dth"]
 

@@ -17,8 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.base import SolverOptions, real_number, whole_number
+from hapsmodel.solvers.base import SolverOptions
 from hapsmodel.solvers.search import SearchProblem
+from hapsmodel.validation import real_number, whole_number
 
 __all__ = [
     "MUTATION_RULES",

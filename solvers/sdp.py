@@ -42,10 +42,11 @@ from hapsmodel.relaxation import (
     mean_squared_peb,
     representatives,
 )
-from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
+from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.greedy import allowed
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of
+from hapsmodel.validation import real_number, whole_number
 
 __all__ = ["Sdp", "SdpOptions"]
 

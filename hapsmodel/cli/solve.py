@@ -35,9 +35,9 @@ from hapsmodel.ranging import preset
 from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run, solver_info
-from hapsmodel.solvers.base import whole_number
 from hapsmodel.solvers.run import check_resumable, solver_options
 from hapsmodel.summaries import format_result_summary, result_summary
+from hapsmodel.validation import whole_number
 
 __all__ = ["solve"]
 
