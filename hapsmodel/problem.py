@@ -36,6 +36,7 @@ from hapsmodel.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.region import Region
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
+from hapsmodel.validation import one_of
 
 __all__ = ["HAPS_AVAILABILITY", "Elite", "Evaluation", "PlacementProblem", "Population"]
 
@@ -94,11 +95,7 @@ class PlacementProblem:
         self.threshold_m = _threshold(
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
-        if self.haps_availability not in HAPS_AVAILABILITY:
-            raise InvalidInputError(
-                f"haps_availability must be one of {', '.join(HAPS_AVAILABILITY)}, got "
-                f"{self.haps_availability!r}"
-            )
+        one_of("haps_availability", self.haps_availability, HAPS_AVAILABILITY)
         self.constraints = ConstraintSet(self.region)
 
     # ------------------------------------------------------------------ data views

@@ -38,6 +38,7 @@ from scipy.cluster.vq import kmeans2
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.objective import ReceiverSet, haps_terms
+from hapsmodel.validation import one_of
 
 __all__ = [
     "CONIC_SOLVERS",
@@ -165,10 +166,7 @@ class RelaxedDesign:
     def __init__(self, data: DesignData, solver: str = "CLARABEL") -> None:
         import cvxpy as cp
 
-        if solver not in CONIC_SOLVERS:
-            raise InvalidInputError(
-                f"conic solver must be one of {', '.join(CONIC_SOLVERS)}, got {solver!r}"
-            )
+        one_of("conic solver", solver, CONIC_SOLVERS)
         if solver not in cp.installed_solvers():
             other = _other(solver)
             raise InvalidInputError(

@@ -37,6 +37,7 @@ from hapsmodel.files.result_file import (
 )
 from hapsmodel.problem import Elite, PlacementProblem
 from hapsmodel.ranging import ErrorPreset
+from hapsmodel.validation import one_of
 
 __all__ = [
     "RESULT_STATUSES",
@@ -156,10 +157,7 @@ class Result:
     population: FinalPopulation | None = None
 
     def __post_init__(self) -> None:
-        if self.status not in RESULT_STATUSES:
-            raise InvalidInputError(
-                f"status must be one of {', '.join(RESULT_STATUSES)}, got {self.status!r}"
-            )
+        one_of("status", self.status, RESULT_STATUSES)
 
     @property
     def feasible(self) -> NDArray[np.bool_]:

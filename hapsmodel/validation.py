@@ -4,13 +4,14 @@ names the option."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from hapsmodel.exceptions import InvalidInputError
 
-__all__ = ["real_number", "whole_number"]
+__all__ = ["one_of", "real_number", "whole_number"]
 
 
 def whole_number(name: str, value: Any, minimum: int) -> int:
@@ -27,3 +28,11 @@ def real_number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise InvalidInputError(f"{name} must be a number, got {value!r}")
     return float(value)
+
+
+def one_of(name: str, value: Any, choices: Sequence[str]) -> str:
+    """``value`` if it is among ``choices``, or an InvalidInputError naming the option and
+    listing them."""
+    if value not in choices:
+        raise InvalidInputError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+    return value

@@ -42,7 +42,7 @@ from hapsmodel.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of
-from hapsmodel.validation import real_number, whole_number
+from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = ["SCREEN_CHECK", "SCREEN_MARGIN", "Greedy", "GreedyOptions", "allowed"]
 
@@ -100,10 +100,7 @@ class GreedyOptions(SolverOptions):
         whole_number("chunk_size", self.chunk_size, 1)
         whole_number("refine", self.refine, 1)
         whole_number("refine_top", self.refine_top, 1)
-        if self.precision not in PRECISIONS:
-            raise InvalidInputError(
-                f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
-            )
+        one_of("precision", self.precision, PRECISIONS)
 
 
 @register

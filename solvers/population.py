@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import SolverOptions
 from hapsmodel.solvers.search import SearchProblem
-from hapsmodel.validation import real_number, whole_number
+from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = [
     "MUTATION_RULES",
@@ -91,11 +91,7 @@ class TriggeredOptions(PopulationOptions):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.mutation_rule not in MUTATION_RULES:
-            raise InvalidInputError(
-                f"mutation_rule must be one of {', '.join(MUTATION_RULES)}, got "
-                f"{self.mutation_rule!r}"
-            )
+        one_of("mutation_rule", self.mutation_rule, MUTATION_RULES)
 
 
 def crossover_triggers(seed: int, generation: int, n_pairs: int, p_c: float) -> NDArray:

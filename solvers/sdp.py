@@ -46,7 +46,7 @@ from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.greedy import allowed
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of
-from hapsmodel.validation import real_number, whole_number
+from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = ["Sdp", "SdpOptions"]
 
@@ -95,10 +95,7 @@ class SdpOptions(SolverOptions):
             whole_number(name, getattr(self, name), 1)
         for name in ("draws", "polish_passes"):
             whole_number(name, getattr(self, name), 0)
-        if self.conic_solver not in CONIC_SOLVERS:
-            raise InvalidInputError(
-                f"conic_solver must be one of {', '.join(CONIC_SOLVERS)}, got {self.conic_solver!r}"
-            )
+        one_of("conic_solver", self.conic_solver, CONIC_SOLVERS)
 
 
 @register
