@@ -1,5 +1,6 @@
-"""What the commands share: output-path checks, the stderr console, JSON-or-text printing and
-the ``--workers`` / ``--scheduler`` options of the executor."""
+"""What the commands share: output-path checks, the stderr console, JSON-or-text printing,
+the ``--workers`` / ``--scheduler`` options of the executor and Greedy's ``--grid-*``
+options."""
 
 from __future__ import annotations
 
@@ -17,15 +18,38 @@ from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.executor import Executor, make_executor
 
 __all__ = [
+    "GRID_FLAGS",
     "check_not_input",
     "check_output",
     "check_writable_folder",
     "echo_summary",
     "executor_from_options",
     "executor_options",
+    "grid_options",
+    "grid_values",
     "same_file",
     "stderr_console",
 ]
+
+
+def _as_given(value: Any) -> Any:
+    return value
+
+
+def _km_to_m(value: float) -> float:
+    return 1000.0 * value
+
+
+GRID_FLAGS: tuple[tuple[str, str, Callable[[Any], Any]], ...] = (
+    ("grid_az_deg", "az_step_deg", _as_given),
+    ("grid_el_deg", "el_step_deg", _as_given),
+    ("grid_alt_km", "alt_step_m", _km_to_m),
+    ("grid_chunk", "chunk_size", _as_given),
+    ("grid_refine", "refine", _as_given),
+    ("grid_precision", "precision", _as_given),
+)
+"""Greedy's command-line grid options (:func:`grid_options`): flag, solver option, and the
+flag-to-option unit."""
 
 
 def stderr_console() -> Console:
@@ -136,3 +160,30 @@ def executor_from_options(workers: int | None, scheduler: str | None) -> Executo
             "existing one, which has its own workers), not both"
         )
     return make_executor(workers=workers, scheduler=scheduler)
+
+
+def grid_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Add Greedy's grid options (:data:`GRID_FLAGS`) to a command: ``--grid-az-deg``,
+    ``--grid-el-deg``, ``--grid-alt-km``, ``--grid-chunk``, ``--grid-refine F`` and
+    ``--grid-precision``."""
+    precision = click.Choice(["mixed", "float64"])
+    options = [
+        ("--grid-az-deg", float, None, "Greedy's grid azimuth step (default 0.1 deg)."),
+        ("--grid-el-deg", float, None, "Greedy's grid elevation step (default 0.1 deg)."),
+        ("--grid-alt-km", float, None, "Greedy's grid altitude step (default 1 km)."),
+        ("--grid-chunk", int, None, "Greedy's candidates per chunk (default 250000)."),
+        ("--grid-refine", int, "F",
+         "Greedy coarse-to-fine: a grid F times coarser, then the best neighbourhoods (1)."),
+        ("--grid-precision", precision, None,
+         "Greedy: float32 screening, float64 near the best (mixed, default), or all float64."),
+    ]  # fmt: skip
+    for flag, kind, metavar, text in reversed(options):  # the first given is listed first
+        fn = click.option(flag, type=kind, metavar=metavar, help=text)(fn)
+    return fn
+
+
+def grid_values(given: dict[str, Any]) -> dict[str, Any]:
+    """The solver options of the grid flags a command was given (:data:`GRID_FLAGS`)."""
+    return {
+        option: unit(given[flag]) for flag, option, unit in GRID_FLAGS if given[flag] is not None
+    }

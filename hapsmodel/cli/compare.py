@@ -24,10 +24,11 @@ from hapsmodel.cli.common import (
     check_writable_folder,
     executor_from_options,
     executor_options,
+    grid_options,
+    grid_values,
     same_file,
     stderr_console,
 )
-from hapsmodel.cli.solve import _GRID_FLAGS
 from hapsmodel.comparison import (
     CellOutcome,
     check_hypervolume_available,
@@ -129,9 +130,7 @@ def _scenarios(files: tuple[str, ...]) -> dict[str, tuple[Path, Scenario]]:
 def _common_options(given: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
     """The options for every solver that takes them: the flags, then ``--option`` values."""
     common = {k: given[k] for k in ("generations", "pop_size") if given[k] is not None}
-    common.update(
-        {opt: unit(given[flag]) for flag, opt, unit in _GRID_FLAGS if given[flag] is not None}
-    )
+    common.update(grid_values(given))
     twice = sorted(set(common) & set(extra))
     if twice:
         raise InvalidInputError(
@@ -281,16 +280,7 @@ def _execute(matrix: _Matrix, executor: Executor) -> list[CellOutcome]:
 )
 @click.option("--generations", type=int, help="Generations of every solver that has them.")
 @click.option("--pop-size", type=int, help="Population size of every solver that has one.")
-@click.option("--grid-az-deg", type=float, help="Greedy's grid azimuth step (default 0.1 deg).")
-@click.option("--grid-el-deg", type=float, help="Greedy's grid elevation step (default 0.1 deg).")
-@click.option("--grid-alt-km", type=float, help="Greedy's grid altitude step (default 1 km).")
-@click.option("--grid-chunk", type=int, help="Greedy's candidates per chunk (default 250000).")
-@click.option("--grid-refine", type=int, metavar="F", help="Greedy coarse-to-fine factor (1).")
-@click.option(
-    "--grid-precision",
-    type=click.Choice(["mixed", "float64"]),
-    help="Greedy: float32 screening, float64 near the best (mixed, default), or all float64.",
-)
+@grid_options
 @click.option(
     "--option",
     multiple=True,

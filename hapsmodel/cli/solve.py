@@ -21,9 +21,12 @@ import click
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from hapsmodel.cli.common import (
+    GRID_FLAGS,
     check_output,
     executor_from_options,
     executor_options,
+    grid_options,
+    grid_values,
     stderr_console,
 )
 from hapsmodel.exceptions import InvalidInputError
@@ -42,25 +45,6 @@ from hapsmodel.validation import whole_number
 __all__ = ["solve"]
 
 _DEFAULT_CHECKPOINT_EVERY = 10
-
-
-def _as_given(value: Any) -> Any:
-    return value
-
-
-def _km_to_m(value: float) -> float:
-    return 1000.0 * value
-
-
-_GRID_FLAGS = (
-    ("grid_az_deg", "az_step_deg", _as_given),
-    ("grid_el_deg", "el_step_deg", _as_given),
-    ("grid_alt_km", "alt_step_m", _km_to_m),
-    ("grid_chunk", "chunk_size", _as_given),
-    ("grid_refine", "refine", _as_given),
-    ("grid_precision", "precision", _as_given),
-)
-"""Greedy's command-line grid options: flag, solver option, and the flag-to-option unit."""
 
 
 @dataclass
@@ -84,13 +68,7 @@ def _plan_new(
 ) -> _Plan:
     names = list(given["solvers"]) or list(DEFAULT_SOLVERS)
     common = {k: given[k] for k in ("generations", "pop_size", "seed") if given[k] is not None}
-    common.update(
-        {
-            option: unit(given[flag])
-            for flag, option, unit in _GRID_FLAGS
-            if given[flag] is not None
-        }
-    )
+    common.update(grid_values(given))
     options = solver_options(names, common)
     every = given["checkpoint_every"]
     every = _DEFAULT_CHECKPOINT_EVERY if every is None else every
@@ -125,7 +103,7 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
     for key, flag in (("pop_size", "--pop-size"), ("seed", "--seed")):
         if given[key] is not None and given[key] != first.get(key):
             raise _conflict(flag, given[key], first.get(key))
-    for key, option, unit in _GRID_FLAGS:
+    for key, option, unit in GRID_FLAGS:
         values = {r.options.get(option) for r in recorded.results.values()} - {None}
         if given[key] is not None and {unit(given[key])} != values:
             raise _conflict(f"--{key.replace('_', '-')}", given[key], sorted(values) or "unset")
@@ -337,16 +315,7 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
 @click.option("--generations", type=int, help="Generations of every solver that has them (200).")
 @click.option("--pop-size", type=int, help="Population size, even and >= 4 (default 100).")
 @click.option("--seed", type=int, help="Seed of the run, shared by every solver (default 0).")
-@click.option("--grid-az-deg", type=float, help="Greedy's grid azimuth step (default 0.1 deg).")
-@click.option("--grid-el-deg", type=float, help="Greedy's grid elevation step (default 0.1 deg).")
-@click.option("--grid-alt-km", type=float, help="Greedy's grid altitude step (default 1 km).")
-@click.option("--grid-chunk", type=int, help="Greedy's candidates per chunk (default 250000).")
-@click.option(
-    "--grid-refine",
-    type=int,
-    metavar="F",
-    help="Greedy coarse-to-fine: a grid F times coarser, then the best neighbourhoods (1).",
-)
+@grid_options
 @click.option(
     "--warm-start",
     type=click.Choice(["sdp"]),
@@ -357,11 +326,6 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     type=int,
     metavar="N",
     help="Evaluate the objective in shards of N ROI receivers on the workers (city-scale ROIs).",
-)
-@click.option(
-    "--grid-precision",
-    type=click.Choice(["mixed", "float64"]),
-    help="Greedy: float32 screening, float64 near the best (mixed, default), or all float64.",
 )
 @click.option(
     "--threshold-m",
