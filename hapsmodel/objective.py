@@ -24,6 +24,7 @@ from hapsmodel.sources import SourceGeometry, source_geometry
 
 __all__ = [
     "ReceiverSet",
+    "group_terms",
     "haps_terms",
     "haps_weights",
     "population_objective",
@@ -214,6 +215,63 @@ def haps_terms(pos, count, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out
         haps_weights(pos[h, 0], pos[h, 1], pos[h, 2], rx, enu, sky_by_bin, sin_mask,
                      psi_los, psi_nlos, unit, east_north)  # fmt: skip
         _accumulate(unit, out)
+
+
+def group_terms(
+    receivers: ReceiverSet,
+    groups_ecef_m: NDArray[np.float64],
+    counts: NDArray[np.int64],
+    psi_los: float,
+    psi_nlos: float,
+    elevation_mask_deg: float,
+    fastmath: bool = True,
+) -> NDArray[np.float64]:
+    """HAPS FIM terms of groups of HAPS at every receiver, by :func:`haps_terms`.
+
+    Parameters
+    ----------
+    receivers : ReceiverSet
+        The R receivers.
+    groups_ecef_m : ndarray (P, H, 3)
+        HAPS positions per group, ECEF metres.
+    counts : ndarray (P,) int
+        Group ``p`` is its first ``counts[p]`` HAPS.
+    psi_los, psi_nlos : float
+        HAPS information weights (1/m^2).
+    elevation_mask_deg : float
+        A HAPS below this elevation at a receiver is unavailable to it.
+    fastmath : bool
+        Compiled with the objective's fastmath flags (the terms the objective kernel forms)
+        or without them; the two differ in the last bits (about 1e-17 absolute), so each
+        caller keeps the one its results were computed with.
+
+    Returns
+    -------
+    ndarray (P, 10, R)
+        Each group's terms (order of :data:`hapsmodel.peb.FIM_TERMS`), summed HAPS by HAPS.
+    """
+    pos = np.ascontiguousarray(groups_ecef_m, float)
+    cnt = np.ascontiguousarray(counts, np.int64)
+    out = np.empty((pos.shape[0], 10, receivers.n))
+    sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
+    rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
+    kernel = _group_terms_fast if fastmath else _group_terms_strict
+    kernel(pos, cnt, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), out)
+    return out
+
+
+# Two compilations of one loop: numba fixes fastmath per function, and its cache does not
+# tell flags apart, so each set of flags has its own definition.
+@numba.njit(fastmath=_FASTMATH, error_model="numpy", cache=True)
+def _group_terms_fast(pos, counts, rx, enu, sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
+    for p in range(pos.shape[0]):
+        haps_terms(pos[p], counts[p], rx, enu, sky, sin_mask, psi_los, psi_nlos, out[p])
+
+
+@numba.njit(cache=True)
+def _group_terms_strict(pos, counts, rx, enu, sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
+    for p in range(pos.shape[0]):
+        haps_terms(pos[p], counts[p], rx, enu, sky, sin_mask, psi_los, psi_nlos, out[p])
 
 
 @numba.njit(parallel=True, fastmath=_FASTMATH, cache=True)

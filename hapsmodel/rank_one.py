@@ -32,7 +32,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.objective import ReceiverSet, haps_terms, haps_weights
+from hapsmodel.objective import ReceiverSet, group_terms, haps_weights
 from hapsmodel.peb import fim_inverse_entries, peb_from_terms
 
 __all__ = ["CurrentFim", "candidate_means"]
@@ -98,17 +98,10 @@ class CurrentFim:
     ) -> CurrentFim:
         """The FIM of satellites (terms (10, T, R)) plus HAPS at ``haps_ecef_m`` (H, 3):
         the HAPS terms of every receiver added to every snapshot, as the objective does."""
-        pos = np.ascontiguousarray(haps_ecef_m, float).reshape(-1, 3)
-        hc = np.zeros((10, receivers.n))
-        sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
-        rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
-        _terms(pos, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), hc)
+        pos = np.asarray(haps_ecef_m, float).reshape(1, -1, 3)
+        weights = (psi_los, psi_nlos, elevation_mask_deg)
+        hc = group_terms(receivers, pos, np.array([pos.shape[1]]), *weights)[0]
         return cls.from_terms(np.asarray(satellite_terms, float) + hc[:, None, :])
-
-
-@numba.njit(fastmath=_FASTMATH, error_model="numpy", cache=True)
-def _terms(pos, rx, enu, sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    haps_terms(pos, pos.shape[0], rx, enu, sky, sin_mask, psi_los, psi_nlos, out)
 
 
 @numba.njit(fastmath=_FASTMATH, error_model="numpy", cache=True)

@@ -31,13 +31,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy.cluster.vq import kmeans2
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.objective import ReceiverSet, haps_terms
+from hapsmodel.objective import ReceiverSet, group_terms
 from hapsmodel.validation import one_of
 
 __all__ = [
@@ -244,16 +243,5 @@ def _candidate_terms(
     weights: tuple[float, float, float],
 ) -> NDArray[np.float64]:
     """FIM terms (C, 10, M) of each candidate alone at each receiver (the objective's rule)."""
-    cand = np.ascontiguousarray(candidates_ecef_m, float).reshape(-1, 3)
-    psi_los, psi_nlos, mask_deg = weights
-    out = np.empty((len(cand), 10, receivers.n))
-    sin_mask = float(np.sin(np.radians(mask_deg)))
-    rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
-    _each_candidate(cand, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), out)
-    return out
-
-
-@numba.njit(cache=True)
-def _each_candidate(cand, rx, enu, sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    for c in range(cand.shape[0]):
-        haps_terms(cand[c : c + 1], 1, rx, enu, sky, sin_mask, psi_los, psi_nlos, out[c])
+    cand = np.asarray(candidates_ecef_m, float).reshape(-1, 1, 3)
+    return group_terms(receivers, cand, np.ones(len(cand), np.int64), *weights, fastmath=False)
