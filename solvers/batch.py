@@ -15,6 +15,16 @@ feasible rounding, a grid without an allowed point, any other exception) gives a
 reaches the caller. Errors of the executor itself (a worker process that died) always reach
 the caller. Every worker holds every scenario of the batch.
 
+A job warm-started by the SDP relaxation (``warm_start="sdp"``) takes the configurations of
+an SDP run with ``warm_options`` and the job's seed. Jobs whose SDP runs are the same (same
+scenario, problem settings, options and seed: e.g. cells of one seed that differ in solver or
+crossover threshold) share one: every distinct SDP run is solved once, as a task of its own,
+before the jobs, and its Result goes to each job that needs it. The SDP run depends on the
+seed (its k-means representatives and randomized roundings), so jobs of different seeds do not
+share one. A failed SDP run fails every job that needs it (with ``capture_errors``, each
+gives its JobFailure); without ``capture_errors`` its error reaches the caller before any job
+runs.
+
 User constraints are Python callables and do not travel to other processes: a batch solves the
 scenario's problem with the built-in constraints (elevation mask, altitude band).
 """
@@ -146,8 +156,16 @@ def run_batch(
     executor = InProcess() if executor is None else executor
     task = _run_job_captured if capture_errors else _run_job
     shared = [executor.scatter(scenario) for scenario in scenarios]
+    keys = [_warm_key(job) for job in jobs]
+    starts = {key: job for key, job in zip(keys, jobs, strict=True) if key is not None}
+    warm_jobs = [_warm_job(job) for job in starts.values()]
+    solved = dict(zip(starts, executor.map(task, warm_jobs, *shared), strict=True))
+    items = [
+        (job, None if key is None else solved[key], capture_errors)
+        for job, key in zip(jobs, keys, strict=True)
+    ]
     outcomes: list[Result | JobFailure] = []
-    for index, outcome in enumerate(executor.map(task, jobs, *shared)):
+    for index, outcome in enumerate(executor.map(_with_warm_start, items, *shared)):
         outcomes.append(outcome)
         if on_done is not None:
             on_done(index, outcome)
@@ -164,19 +182,46 @@ def _check_warm_start(job: RunJob) -> None:
     solver_options(["sdp"], {"sdp": job.warm_options})
 
 
-def _run_job(job: RunJob, *scenarios: Scenario) -> Result:
-    """One job's result (a task of the executor)."""
+def _warm_key(job: RunJob) -> tuple[Any, ...] | None:
+    """What identifies a job's SDP run (None: no warm start); equal keys, equal runs."""
+    if job.warm_start is None:
+        return None
+    options = _warm_job(job).options
+    settings = (job.scenario, job.n_haps, job.errors, job.threshold_m)
+    return (*settings, repr(sorted(options.items())))
+
+
+def _warm_job(job: RunJob) -> RunJob:
+    """The SDP run whose configurations warm-start ``job``: its warm options and seed."""
+    seed = {"seed": job.options["seed"]} if "seed" in job.options else {}
+    return RunJob("sdp", {**job.warm_options, **seed}, job.n_haps, job.errors, job.threshold_m,
+                  job.scenario)  # fmt: skip
+
+
+def _run_job(job: RunJob, *scenarios: Scenario, warm: Result | None = None) -> Result:
+    """One job's result, warm-started by ``warm`` (a task of the executor)."""
     problem = job.problem(scenarios[job.scenario])
-    warm = None
-    if job.warm_start == "sdp":
-        seed = {"seed": job.options["seed"]} if "seed" in job.options else {}
-        warm = run(problem, ["sdp"], {"sdp": {**job.warm_options, **seed}})["sdp"]
     return run(problem, [job.solver], {job.solver: job.options}, warm_start=warm)[job.solver]
 
 
-def _run_job_captured(job: RunJob, *scenarios: Scenario) -> Result | JobFailure:
+def _run_job_captured(
+    job: RunJob, *scenarios: Scenario, warm: Result | None = None
+) -> Result | JobFailure:
     """One job's result, or what it raised (a task of the executor)."""
     try:
-        return _run_job(job, *scenarios)
+        return _run_job(job, *scenarios, warm=warm)
     except Exception as err:  # any failure of this one run; the batch goes on
         return JobFailure(type(err).__name__, str(err))
+
+
+def _with_warm_start(
+    item: tuple[RunJob, Result | JobFailure | None, bool], *scenarios: Scenario
+) -> Result | JobFailure:
+    """A job with the outcome of its SDP run (None: no warm start) and whether to capture
+    its errors (a task of the executor); a failed SDP run is the job's failure."""
+    job, warm, capture = item
+    if isinstance(warm, JobFailure):
+        return warm
+    if capture:
+        return _run_job_captured(job, *scenarios, warm=warm)
+    return _run_job(job, *scenarios, warm=warm)

@@ -119,7 +119,8 @@ def plan_matrix(
         The scenarios by name (the name appears in cell names); jobs index them in this order.
     solvers : sequence of str
         Registered, installed solver names; ``NAME+sdp`` for NAME warm-started by the SDP
-        relaxation (its cells are apart from NAME's).
+        relaxation (its cells are apart from NAME's; :func:`~hapsmodel.solvers.batch.run_batch`
+        solves the SDP once for all cells of a scenario, preset and seed).
     seeds : int
         Seeds ``0 .. seeds - 1`` for every solver whose result depends on the seed; seed 0
         only for a deterministic one (``seed_matters`` False, e.g. greedy).

@@ -150,3 +150,31 @@ def test_matrix_labels_name_the_warm_start(demo) -> None:
     for bad in (["greedy+sdp"], ["asdnsga2+mopso"]):
         with pytest.raises(HapsmodelError, match="warm start"):
             plan_matrix({"demo": demo}, bad, 1)
+
+
+def test_cells_sharing_an_sdp_run_solve_it_once(demo, monkeypatch) -> None:
+    """8 warm-started cells (2 solvers x 2 thresholds x 2 seeds) need 2 SDP runs, one per
+    seed (the SDP run depends on the seed); each cell equals its own direct run."""
+    from hapsmodel.solvers import sdp
+    from hapsmodel.solvers.matrix import plan_matrix
+
+    coarse = {"coarse_az_step_deg": 90.0, "coarse_el_step_deg": 30.0, "receivers": 6}
+    plan = plan_matrix({"demo": demo}, ["asdnsga2+sdp", "nsga3+sdp"], 2, dths=[0.3, 0.7],
+                       options={**SMALL, **coarse, "snapshots": 2}, n_haps=(1, 3))  # fmt: skip
+    seeds: list[int] = []
+    initialize = sdp.Sdp.initialize
+
+    def counted(self: sdp.Sdp, *args: object, **kwargs: object) -> None:
+        seeds.append(self.options.seed)
+        initialize(self, *args, **kwargs)
+
+    monkeypatch.setattr(sdp.Sdp, "initialize", counted)
+    results = run_batch(demo, [job for _, job in plan])
+    assert len(plan) == 8 and sorted(seeds) == [0, 1]
+    for index in (0, 7):  # asdnsga2 dth 0.3 seed 0, nsga3 dth 0.7 seed 1
+        job = plan[index][1]
+        prob = job.problem(demo)
+        warm_options = {**job.warm_options, "seed": job.options["seed"]}
+        warm = run(prob, ["sdp"], {"sdp": warm_options})["sdp"]
+        direct = run(prob, [job.solver], {job.solver: job.options}, warm_start=warm)
+        _same(results[index], direct[job.solver])
