@@ -32,7 +32,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.objective import ReceiverSet, haps_terms, haps_weights
+from hapsmodel.objective import ReceiverSet, group_terms, haps_weights
 from hapsmodel.peb import fim_inverse_entries, peb_from_terms
 
 __all__ = ["CurrentFim", "candidate_means"]
@@ -98,17 +98,10 @@ class CurrentFim:
     ) -> CurrentFim:
         """The FIM of satellites (terms (10, T, R)) plus HAPS at ``haps_ecef_m`` (H, 3):
         the HAPS terms of every receiver added to every snapshot, as the objective does."""
-        pos = np.ascontiguousarray(haps_ecef_m, float).reshape(-1, 3)
-        hc = np.zeros((10, receivers.n))
-        sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
-        rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
-        _terms(pos, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), hc)
+        pos = np.asarray(haps_ecef_m, float).reshape(1, -1, 3)
+        weights = (psi_los, psi_nlos, elevation_mask_deg)
+        hc = group_terms(receivers, pos, np.array([pos.shape[1]]), *weights)[0]
         return cls.from_terms(np.asarray(satellite_terms, float) + hc[:, None, :])
-
-
-@numba.njit(fastmath=_FASTMATH, error_model="numpy", cache=True)
-def _terms(pos, rx, enu, sky, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    haps_terms(pos, pos.shape[0], rx, enu, sky, sin_mask, psi_los, psi_nlos, out)
 
 
 @numba.njit(fastmath=_FASTMATH, error_model="numpy", cache=True)
@@ -186,26 +179,20 @@ def _singular_sum(terms, singular, unit):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(parallel=True, fastmath=_FASTMATH, error_model="numpy", cache=True)
-def _means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
+def _means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, screen, out):  # type: ignore[no-untyped-def]
+    """Average PEB with each candidate added: the regular cells by :func:`_screened_sum`
+    (``screen``; ``current``'s inverse and PEB^2 float32) or :func:`_regular_sum`, the
+    singular ones by :func:`_singular_sum`."""
     terms, inv, peb_sq, singular = current
     n_t, n_r = peb_sq.shape
     for k in numba.prange(cand.shape[0]):
         unit, east_north = np.empty((4, n_r)), np.empty((2, n_r))
         haps_weights(cand[k, 0], cand[k, 1], cand[k, 2], rx, enu, sky_by_bin, sin_mask,
                      psi_los, psi_nlos, unit, east_north)  # fmt: skip
-        total = _regular_sum(inv, peb_sq, unit) + _singular_sum(terms, singular, unit)
-        out[k] = total / (n_t * n_r)
-
-
-@numba.njit(parallel=True, fastmath=_FASTMATH, error_model="numpy", cache=True)
-def _screened_means(current, cand, rx, enu, sky_by_bin, sin_mask, psi_los, psi_nlos, out):  # type: ignore[no-untyped-def]
-    terms, inv, peb_sq, singular = current
-    n_t, n_r = peb_sq.shape
-    for k in numba.prange(cand.shape[0]):
-        unit, east_north = np.empty((4, n_r)), np.empty((2, n_r))
-        haps_weights(cand[k, 0], cand[k, 1], cand[k, 2], rx, enu, sky_by_bin, sin_mask,
-                     psi_los, psi_nlos, unit, east_north)  # fmt: skip
-        total = _screened_sum(inv, peb_sq, unit.astype(np.float32))
+        if screen:
+            total = _screened_sum(inv, peb_sq, unit.astype(np.float32))
+        else:
+            total = _regular_sum(inv, peb_sq, unit)
         out[k] = (total + _singular_sum(terms, singular, unit)) / (n_t * n_r)
 
 
@@ -245,10 +232,10 @@ def candidate_means(
     out = np.empty(len(cand))
     sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
     if screen:
-        kernel, inv, peb_sq = _screened_means, current.inverse_f32, current.peb_sq_f32
+        inv, peb_sq = current.inverse_f32, current.peb_sq_f32
     else:
-        kernel, inv, peb_sq = _means, current.inverse, current.peb_sq
+        inv, peb_sq = current.inverse, current.peb_sq
     state = (current.terms, inv, peb_sq, current.singular)
     rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
-    kernel(state, cand, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), out)
+    _means(state, cand, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), bool(screen), out)
     return out

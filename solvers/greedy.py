@@ -39,9 +39,10 @@ from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
 from hapsmodel.objective import ReceiverSet
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.rank_one import CurrentFim, candidate_means
-from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
+from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.registry import register
-from hapsmodel.solvers.search import HapsSearchProblem
+from hapsmodel.solvers.search import placement_of
+from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = ["SCREEN_CHECK", "SCREEN_MARGIN", "Greedy", "GreedyOptions", "allowed"]
 
@@ -99,10 +100,7 @@ class GreedyOptions(SolverOptions):
         whole_number("chunk_size", self.chunk_size, 1)
         whole_number("refine", self.refine, 1)
         whole_number("refine_top", self.refine_top, 1)
-        if self.precision not in PRECISIONS:
-            raise InvalidInputError(
-                f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}"
-            )
+        one_of("precision", self.precision, PRECISIONS)
 
 
 @register
@@ -126,12 +124,7 @@ class Greedy(Solver):
     @cached_property
     def placement(self) -> PlacementProblem:
         """The placement problem behind the search problem."""
-        if not isinstance(self.problem, HapsSearchProblem):
-            raise InvalidInputError(
-                "greedy places HAPS on the candidate grid of a region; give it a "
-                f"PlacementProblem, not a {type(self.problem).__name__}"
-            )
-        return self.problem.problem
+        return placement_of(self.problem, self.name)
 
     @cached_property
     def grid(self) -> CandidateGrid:

@@ -42,10 +42,11 @@ from hapsmodel.relaxation import (
     mean_squared_peb,
     representatives,
 )
-from hapsmodel.solvers.base import Solver, SolverOptions, real_number, whole_number
+from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.greedy import allowed
 from hapsmodel.solvers.registry import register
-from hapsmodel.solvers.search import HapsSearchProblem
+from hapsmodel.solvers.search import placement_of
+from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = ["Sdp", "SdpOptions"]
 
@@ -94,10 +95,7 @@ class SdpOptions(SolverOptions):
             whole_number(name, getattr(self, name), 1)
         for name in ("draws", "polish_passes"):
             whole_number(name, getattr(self, name), 0)
-        if self.conic_solver not in CONIC_SOLVERS:
-            raise InvalidInputError(
-                f"conic_solver must be one of {', '.join(CONIC_SOLVERS)}, got {self.conic_solver!r}"
-            )
+        one_of("conic_solver", self.conic_solver, CONIC_SOLVERS)
 
 
 @register
@@ -121,12 +119,7 @@ class Sdp(Solver):
     @cached_property
     def placement(self) -> PlacementProblem:
         """The placement problem behind the search problem."""
-        if not isinstance(self.problem, HapsSearchProblem):
-            raise InvalidInputError(
-                "sdp places HAPS on the candidate grid of a region; give it a "
-                f"PlacementProblem, not a {type(self.problem).__name__}"
-            )
-        return self.problem.problem
+        return placement_of(self.problem, self.name)
 
     @cached_property
     def candidates_m(self) -> NDArray[np.float64]:

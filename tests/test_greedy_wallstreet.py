@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import hapsmodel as hm
 from hapsmodel.build import build_scenario
