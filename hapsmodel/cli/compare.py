@@ -29,6 +29,7 @@ from hapsmodel.cli.common import (
     same_file,
     stderr_console,
 )
+from hapsmodel.cli.dry_run import NOTHING_RUN, cells_text, problem_text
 from hapsmodel.comparison import (
     CellOutcome,
     check_hypervolume_available,
@@ -249,6 +250,17 @@ def _execute(matrix: _Matrix, executor: Executor) -> list[CellOutcome]:
     ]
 
 
+def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
+    """What ``--dry-run`` prints: the problems and the cells still to run."""
+    pending = [p for p in matrix.cells if p.done is None]
+    options = [(p.job.solver, make_options(p.job.solver, **p.job.options)) for p in pending]
+    problems = {id(p.problem): p.problem for p in matrix.cells}.values()
+    lines = [NOTHING_RUN, *(f"problem       {problem_text(problem)}" for problem in problems)]
+    lines += cells_text(options, len(matrix.cells), finished)
+    lines.append(f"output        {folder / _CELLS}/*.h5, {folder}/summary.csv, summary.md")
+    click.echo("\n".join(lines))
+
+
 @click.command()
 @click.argument("scenario_files", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option(
@@ -300,6 +312,11 @@ def _execute(matrix: _Matrix, executor: Executor) -> list[CellOutcome]:
     metavar="DIR",
     help="Folder of the comparison: cells/*.h5, summary.csv, summary.md (created if absent).",
 )
+@click.option(
+    "--dry-run",
+    is_flag=True,
+    help="Check the inputs and options and print the cells; run nothing, write nothing.",
+)
 @executor_options
 def compare(scenario_files: tuple[str, ...], output: str, **given: Any) -> None:
     """Compare solvers over scenarios, error presets, thresholds and seeds.
@@ -316,6 +333,9 @@ def compare(scenario_files: tuple[str, ...], output: str, **given: Any) -> None:
     folder = Path(output)
     matrix = _plan(scenario_files, folder, given)
     finished = sum(p.done is not None for p in matrix.cells)
+    if given["dry_run"]:
+        _print_cells(matrix, folder, finished)
+        return
     with executor_from_options(given["workers"], given["scheduler"]) as executor:
         (folder / _CELLS).mkdir(parents=True, exist_ok=True)
         with exclusive_locks([folder / "summary.csv"]):

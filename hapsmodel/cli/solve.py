@@ -29,6 +29,7 @@ from hapsmodel.cli.common import (
     grid_values,
     stderr_console,
 )
+from hapsmodel.cli.dry_run import NOTHING_RUN, budget_text, problem_text
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.hdf5 import file_sha256
@@ -265,6 +266,22 @@ def _execute(plan: _Plan, executor: Executor) -> dict[str, Any]:
             bar.stop()
 
 
+def _print_plan(plan: _Plan, given: dict[str, Any]) -> None:
+    """What ``--dry-run`` prints: the checked plan."""
+    start = "new run" if plan.resume is None else f"resumes {plan.output}"
+    workers = f"{given['workers']} local Dask workers" if given["workers"] else "this process"
+    where = given["scheduler"] or workers
+    lines = [
+        NOTHING_RUN,
+        f"problem       {problem_text(plan.problem)}",
+        f"output        {plan.output} ({start}; checkpoint every {plan.checkpoint_every} steps)",
+        *(f"{name:<14}{budget_text(plan.options[name])}" for name in plan.names),
+        f"warm start    {plan.warm_start or 'none'}",
+        f"executor      {where}",
+    ]
+    click.echo("\n".join(lines))
+
+
 def _warm_start(plan: _Plan) -> Any:
     """The configurations that seed a new run's first population: the SDP relaxation's,
     solved here first (``--warm-start sdp``), or None."""
@@ -368,6 +385,11 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     help="Continue the run saved in this result file (same scenario).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing result file.")
+@click.option(
+    "--dry-run",
+    is_flag=True,
+    help="Check the inputs and options and print the plan; run nothing, write nothing.",
+)
 @executor_options
 def solve(
     scenario_file: str, output: str | None, resume: str | None, overwrite: bool, **given: Any
@@ -401,6 +423,9 @@ def solve(
         whole_number("--shard-receivers", given["shard_receivers"], 1)
         plan.shard_receivers = given["shard_receivers"]
     _check_warm_start(plan, given["warm_start"])
+    if given["dry_run"]:
+        _print_plan(plan, given)
+        return
     inputs = [] if resume is None else [Path(resume)]
     workers, scheduler = given["workers"], given["scheduler"]
     with (
