@@ -14,13 +14,12 @@ from hapsmodel.cli.common import check_output, check_writable_folder
 from hapsmodel.exports import (
     FORMATS,
     build_plan,
-    check_scenario,
     format_for,
-    scenario_path_for,
     write_export,
 )
 from hapsmodel.result import read_results
 from hapsmodel.scenario import Scenario
+from hapsmodel.scenario_match import check_scenario_sha, find_scenario
 
 __all__ = ["export"]
 
@@ -74,10 +73,10 @@ def export(
     fmt = format_for(fmt, output)
     out = Path(output) if output else Path.cwd() / f"{result_path.stem}{FORMATS[fmt][0]}"
     run = read_results(result_path)
-    scenario_path = scenario_path_for(run, scenario)
+    scenario_path = find_scenario(run.scenario_file, [result_path], scenario)
     check_output(out, [result_path, scenario_path], overwrite)
     check_writable_folder(out)
-    warning = check_scenario(run, scenario_path, force)
+    warning = check_scenario_sha(scenario_path, run.scenario_sha256, force, "export")
     if warning:
         click.echo(f"warning: {warning}", err=True)
     plan = build_plan(run, Scenario.load(scenario_path), solver, counts, all_counts)

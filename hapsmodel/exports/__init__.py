@@ -22,9 +22,7 @@ from hapsmodel.exports.plan import (
     ExportedConfiguration,
     ExportPlan,
     build_plan,
-    check_scenario,
     chosen_members,
-    scenario_path_for,
 )
 from hapsmodel.exports.table import csv_text
 from hapsmodel.files.atomic import atomic_write_text
@@ -34,11 +32,9 @@ __all__ = [
     "ExportPlan",
     "ExportedConfiguration",
     "build_plan",
-    "check_scenario",
     "chosen_members",
     "format_for",
     "render",
-    "scenario_path_for",
     "write_export",
 ]
 

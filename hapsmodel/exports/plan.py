@@ -2,8 +2,8 @@
 geodetic coordinates, and the PEB of every ROI receiver with and without them.
 
 :func:`build_plan` gathers it from a :class:`~hapsmodel.result.ResultFile` and the scenario
-the run was made for (:func:`scenario_path_for` finds it, :func:`check_scenario` compares its
-SHA-256 with the recorded one). The per-receiver PEB is the problem's own
+the run was made for (:mod:`hapsmodel.scenario_match` finds it and compares its SHA-256 with
+the recorded one). The per-receiver PEB is the problem's own
 (:meth:`~hapsmodel.problem.PlacementProblem.avg_peb` with ``per_receiver=True``) over the
 recorded snapshots, averaged over the snapshots for each ROI receiver; the satellite-only PEB
 is the same with no HAPS.
@@ -18,8 +18,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.files.hdf5 import file_sha256
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.geodesy import ecef_to_lla
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import Result, ResultFile, problem_from_settings
@@ -29,9 +28,7 @@ __all__ = [
     "ExportPlan",
     "ExportedConfiguration",
     "build_plan",
-    "check_scenario",
     "chosen_members",
-    "scenario_path_for",
 ]
 
 
@@ -115,57 +112,6 @@ class ExportPlan:
         return (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
 
 
-def scenario_path_for(run: ResultFile, given: str | Path | None = None) -> Path:
-    """The scenario file to export with: ``given``, else the recorded file name beside the
-    result file, else in the current folder.
-
-    Raises
-    ------
-    DataFileError
-        If ``given`` is missing, or neither default place holds the recorded scenario.
-    """
-    if given is not None:
-        path = Path(given)
-        if not path.is_file():
-            raise DataFileError(f"scenario file {path} does not exist; pass --scenario PATH")
-        return path
-    for folder in (Path(run.path).parent, Path.cwd()):
-        path = folder / run.scenario_file
-        if path.is_file():
-            return path
-    raise DataFileError(
-        f"result file {run.path} was made for scenario {run.scenario_file}, which is neither "
-        "beside it nor in the current folder; pass --scenario PATH"
-    )
-
-
-def check_scenario(run: ResultFile, path: str | Path, force: bool = False) -> str | None:
-    """Compare the scenario's SHA-256 with the one the result file records.
-
-    Returns
-    -------
-    str or None
-        A warning when they differ and ``force`` is set; None when they match.
-
-    Raises
-    ------
-    InvalidInputError
-        When they differ and ``force`` is not set.
-    """
-    sha = file_sha256(path)
-    if sha == run.scenario_sha256:
-        return None
-    text = (
-        f"result file {run.path} was made for scenario {run.scenario_file} (sha256 "
-        f"{run.scenario_sha256[:16]}...), not {path} (sha256 {sha[:16]}...)"
-    )
-    if not force:
-        raise InvalidInputError(
-            f"{text}; pass the scenario it was made for, or --force to export with this one"
-        )
-    return f"{text}; exporting with it anyway (--force): PEB values are this scenario's"
-
-
 def chosen_members(
     result: Result, counts: Sequence[int] = (), all_counts: bool = False
 ) -> list[int]:
@@ -224,7 +170,8 @@ def build_plan(
     ----------
     run : ResultFile
     scenario : Scenario
-        The scenario the run was made for (check it with :func:`check_scenario`).
+        The scenario the run was made for (check it with
+        :func:`hapsmodel.scenario_match.check_scenario_sha`).
     solver : str, optional
         Default the file's first solver.
     counts, all_counts

@@ -20,10 +20,10 @@ from typing import Any
 
 from hapsmodel.comparison import CellOutcome
 from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import ResultFile, problem_from_settings, read_results
 from hapsmodel.scenario import Scenario
+from hapsmodel.scenario_match import check_scenario_sha, find_scenario
 
 __all__ = ["ReportInputs", "load_inputs", "result_paths"]
 
@@ -97,28 +97,6 @@ def _cell_key(path: Path, solver: str, run: ResultFile) -> tuple[float | None, i
         return None, int(seed[1])
 
 
-def _find_scenario(runs: list[ResultFile], given: str | Path | None) -> Path:
-    """The scenario file: the one given, else the recorded name beside the inputs or in the
-    working directory."""
-    if given is not None:
-        path = Path(given)
-        if not path.is_file():
-            raise DataFileError(f"scenario {path} does not exist; pass an existing scenario.h5")
-        return path
-    name = runs[0].scenario_file
-    folders = []
-    for run in runs:
-        here = Path(run.path).resolve().parent
-        folders += [here, here.parent]
-    for folder in [*dict.fromkeys(folders), Path.cwd()]:
-        if (folder / name).is_file():
-            return folder / name
-    raise DataFileError(
-        f"the scenario {name} the results were made for is neither beside them nor in the "
-        "working directory; pass it with --scenario PATH"
-    )
-
-
 def _same(runs: list[ResultFile], what: str, key: Callable[[ResultFile], Any]) -> None:
     values = {json.dumps(key(run), sort_keys=True, default=str) for run in runs}
     if len(values) > 1:
@@ -126,22 +104,6 @@ def _same(runs: list[ResultFile], what: str, key: Callable[[ResultFile], Any]) -
             f"the inputs were made for {len(values)} different {what}; a report covers one "
             "scenario and one problem: report each set of result files separately"
         )
-
-
-def _check_sha(path: Path, recorded: str, force: bool) -> list[str]:
-    """Refuse a scenario other than the recorded one, unless forced (then a warning)."""
-    actual = file_sha256(path)
-    if actual == recorded:
-        return []
-    message = (
-        f"scenario {path} (SHA-256 {actual[:16]}...) is not the file the results were made for "
-        f"(SHA-256 {recorded[:16]}...)"
-    )
-    if not force:
-        raise DataFileError(f"{message}; pass the right scenario with --scenario, or --force to "
-                            "report with this one anyway")  # fmt: skip
-    return [f"{message}; reported with it anyway (--force): figures of this scenario may not "
-            "match the recorded runs"]  # fmt: skip
 
 
 def load_inputs(
@@ -169,8 +131,9 @@ def load_inputs(
     runs = [read_results(path) for path in paths]
     _same(runs, "scenarios (SHA-256)", lambda run: run.scenario_sha256)
     _same(runs, "problems (counts, tau, errors, snapshots)", lambda run: run.problem)
-    scenario_path = _find_scenario(runs, scenario)
-    warnings = _check_sha(scenario_path, runs[0].scenario_sha256, force)
+    scenario_path = find_scenario(runs[0].scenario_file, paths, scenario)
+    warning = check_scenario_sha(scenario_path, runs[0].scenario_sha256, force, "report")
+    warnings = [warning] if warning else []
     loaded = Scenario.load(scenario_path)
     problem = problem_from_settings(loaded, runs[0].problem)
     cells = []
