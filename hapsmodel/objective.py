@@ -31,7 +31,7 @@ __all__ = [
     "population_objective_reference",
 ]
 
-_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+_FASTMATH = {"nsz", "arcp", "contract"}
 _TABLE_CELLS = 4096
 
 

@@ -52,7 +52,10 @@ RCOND = 1e-12
 """A FIM with condition number above 1 / RCOND is singular (PEB = GDOP = +inf)."""
 
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}  # no 'nnan'/'ninf': +inf is a real result
+_FASTMATH = {"nsz", "arcp", "contract"}
+"""No 'nnan'/'ninf' (+inf is a real result) and no 'reassoc': with it, a loop's vectorized
+body and LLVM's scalar fallback round differently, and which one runs depends on run-time
+overlap checks of heap addresses (see :func:`snapshot_mean`)."""
 
 
 # ----------------------------------------------------------------------------- reference
@@ -319,11 +322,15 @@ def snapshot_mean(sat, hc, gdop, per_receiver, out_each):  # type: ignore[no-unt
     """Mean PEB (or GDOP) over snapshots and receivers of one individual.
 
     ``sat`` (10, T, R) satellite terms, ``hc`` (10, R) the individual's HAPS terms; when
-    ``per_receiver`` every value is also stored in ``out_each`` (T, R). ``gdop`` and
-    ``per_receiver`` are loop-invariant flags; LLVM unswitches the inner loop on them, so each
-    variant runs as its own vectorized loop. Shared by every population kernel (numba).
+    ``per_receiver`` every value is also stored in ``out_each`` (T, R). Each snapshot's values
+    are computed in one loop over the receivers (vectorized: no reduction in it) and then
+    added to the total one by one, in snapshot-then-receiver order. The kernels allow no
+    reassociation, so the vectorized loop and LLVM's scalar fallback (taken when its run-time
+    overlap checks fail) give the same bits: a result never depends on heap addresses.
+    Shared by every population kernel (numba).
     """
     n_t, n_r = sat.shape[1], sat.shape[2]
+    values = np.empty(n_r)
     total = 0.0
     for t in range(n_t):
         for r in range(n_r):
@@ -339,10 +346,11 @@ def snapshot_mean(sat, hc, gdop, per_receiver, out_each):  # type: ignore[no-unt
                 sat[8, t, r] + hc[8, r],
                 sat[9, t, r] + hc[9, r],
             )
-            v = _gdop_value(terms) if gdop else _peb_value(terms)
-            total += v
+            values[r] = _gdop_value(terms) if gdop else _peb_value(terms)
+        for r in range(n_r):
+            total += values[r]
             if per_receiver:
-                out_each[t, r] = v
+                out_each[t, r] = values[r]
     return total / (n_t * n_r)
 
 

@@ -67,7 +67,9 @@ def test_singular_receiver_snapshots_use_the_closed_form(demo) -> None:
         )
         np.testing.assert_array_equal(np.isinf(values), np.isinf(brute))
         finite = np.isfinite(brute)
-        np.testing.assert_allclose(values[finite], brute[finite], rtol=1e-9)
+        # near-singular FIMs (3-5 HAPS, no satellites) amplify the last-bit differences of the
+        # two kernels' flags (rank_one reassociates its sums, the objective does not)
+        np.testing.assert_allclose(values[finite], brute[finite], rtol=1e-7)
     assert finite.any()
 
 

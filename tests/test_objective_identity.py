@@ -28,7 +28,7 @@ from hapsmodel.problem import PlacementProblem, Population
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim
 
-_FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
+_FASTMATH = {"nsz", "arcp", "contract"}  # the objective kernel's flags (no reassoc)
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH)
