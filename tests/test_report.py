@@ -243,7 +243,12 @@ def browser():
 def test_page_loads_in_chromium(runs: dict[str, Path], browser, width: int, height: int) -> None:
     browser.set_window_size(width, height)
     browser.get((runs["compare_report"] / "report.html").resolve().as_uri())
-    assert browser.execute_script("return document.readyState") == "complete"
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    # a second get of the same page may return before its load event: wait for it (30 s)
+    WebDriverWait(browser, 30).until(
+        lambda driver: driver.execute_script("return document.readyState") == "complete"
+    )
     severe = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
     assert severe == []
     sizes = browser.execute_script(
