@@ -104,10 +104,30 @@ def test_every_benchmark_command_has_a_smoke_run() -> None:
         assert script in smoke or "pytest.mark.bench" in own_test.read_text(), words
 
 
+def _repository_files() -> list[str] | None:
+    """The checkout's files that git does not ignore (None outside a git checkout)."""
+    try:
+        out = subprocess.run(
+            ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+            cwd=REPO, capture_output=True, check=True,
+        )  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return [name for name in out.stdout.decode().split("\0") if name]
+
+
 def _workspace(tmp: Path) -> Path:
-    """A copy of the repository with the real ``../shared`` beside it."""
+    """A copy of the repository (no ignored files: no earlier results, venvs or caches) with
+    the real ``../shared`` beside it."""
     root = tmp / "repo"
-    shutil.copytree(REPO, root, ignore=_COPY_IGNORE, symlinks=True)
+    names = _repository_files()
+    if names is None:
+        shutil.copytree(REPO, root, ignore=_COPY_IGNORE, symlinks=True)
+    for name in names or []:
+        source = REPO / name
+        if source.is_file():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, root / name)
     shared = REPO.parent / "shared"
     if shared.is_dir():
         (tmp / "shared").symlink_to(shared, target_is_directory=True)
@@ -149,7 +169,8 @@ def _page_blocks(page: Path, slow: bool) -> list[Block]:
 def _check_page(page: Path, tmp_path: Path, slow: bool, request: pytest.FixtureRequest) -> None:
     blocks = _page_blocks(page, slow)
     if not blocks:
-        pytest.skip(f"{page.name} has no {'slow ' if slow else ''}code block to run")
+        where = "" if slow else " outside the slow run (its tagged blocks run there)"
+        pytest.skip(f"{page.name} has no code block to run{where}")
     if any("shared/data" in b.body or "wallstreet" in b.body for b in blocks):
         request.getfixturevalue("shared_data")  # skips (or fails in CI) without the data
     root = _workspace(tmp_path)
