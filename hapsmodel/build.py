@@ -86,18 +86,54 @@ def _place_receivers(
         info["sites_dropped_inside_buildings"] = int(len(sites.lat_deg) - len(kept))
         info["sites_moved_out_of_buildings"] = int(np.count_nonzero(moved_m))
         info["sites_max_move_m"] = float(moved_m.max(initial=0.0))
+    enu, ids = _outside_structures(city, enu, ids or generated_receiver_ids(len(enu)), info)
     if len(enu) == 0:
         raise GeometryError(
-            "no street receiver could be placed outside the buildings; check the receiver "
-            "extent / spacing or the city source"
+            "no street receiver could be placed outside the buildings and structures; check "
+            "the receiver extent / spacing or the city source"
         )
-    return enu, ids or generated_receiver_ids(len(enu)), info
+    return enu, ids, info
+
+
+def _outside_structures(
+    city: City, enu: NDArray, ids: tuple[str, ...], info: dict[str, Any]
+) -> tuple[NDArray, tuple[str, ...]]:
+    """Drop the receivers inside a closed structure (a pillar, a ramp), counted in ``info``.
+
+    Receivers under a structure are kept: they are the ones a building-only map misses.
+    """
+    if not city.structures.n_triangles:
+        return enu, ids
+    inside = city.structures.inside(enu)
+    info["receivers_dropped_inside_structures"] = int(inside.sum())
+    if inside.any():
+        info["receivers_dropped_inside_structures_ids"] = ",".join(
+            ids[i] for i in np.flatnonzero(inside)
+        )
+    kept = np.flatnonzero(~inside)
+    return enu[kept], tuple(ids[i] for i in kept)
+
+
+def _structure_counts(mesh: CityMeshData, rx_enu: NDArray, skyline: NDArray, sub: int) -> dict:
+    """How many receivers have a structure in their sky (it sets the mask in some bin), and
+    how many stand under one (their whole sky is blocked by it)."""
+    if not mesh.has_structures:
+        return {}
+    overhead = visibility.structure_masks(mesh, rx_enu, sub).astype(np.float32).astype(float)
+    sets_mask = (overhead > 0.0) & (overhead >= skyline)
+    return {
+        "structures": len(mesh.structure_names),
+        "receivers_with_structures_in_sky": int(sets_mask.any(axis=1).sum()),
+        "receivers_under_structures": int((overhead >= 90.0).all(axis=1).sum()),
+    }
 
 
 def _mask_key(mesh: CityMeshData, rx_enu: NDArray, sub_azimuths: int) -> str:
     digest = hashlib.sha256()
     for array in (mesh.vertices_enu_m, mesh.faces, mesh.building_top_m, rx_enu):
         digest.update(np.ascontiguousarray(array).tobytes())
+    if mesh.has_structures:  # keys of cities without structures unchanged
+        digest.update(np.ascontiguousarray(mesh.structure_triangles_enu_m).tobytes())
     if sub_azimuths != visibility.DEFAULT_SUB_AZIMUTHS:  # keys of default builds unchanged
         digest.update(f"sub_azimuths={sub_azimuths}".encode())
     return digest.hexdigest()
@@ -167,7 +203,10 @@ class _CityTracer:
     def __reduce__(self) -> tuple[type, tuple[CityMeshData, int, int]]:
         return type(self), (self.mesh, self.threads, self.sub_azimuths)
 
-    def tracer(self) -> visibility.RayTracer:
+    def tracer(self) -> visibility.RayTracer | None:
+        """The buildings' tracer (None for a city of structures only)."""
+        if not len(self.mesh.faces):
+            return None
         with self._lock:
             if self._tracer is None:
                 self._tracer = visibility.RayTracer(self.mesh, threads=self.threads)
@@ -302,6 +341,7 @@ def build_scenario(
         "city_report": city.report(),
         "orbit_source": orbit_source,
         **rx_info,
+        **_structure_counts(mesh, rx_enu, skyline, spec.skyline_sub_azimuths),
     }
     return Scenario(
         receivers_lla=rx_lla,

@@ -41,6 +41,13 @@ class CityMeshData:
         Origin of the ENU frame.
     source : str
         Where the city came from (file name, or ``synthetic:PRESET``).
+    structure_triangles_enu_m : ndarray (T, 3, 3) float64
+        Triangles of the structures that are not ground-standing prisms (viaducts, decks,
+        meshes); none in a city of buildings only.
+    triangle_structure : ndarray (T,) int64
+        Index (into ``structure_names``) of the structure each of those triangles belongs to.
+    structure_names : tuple of str (S,)
+        Identifier of every structure.
     """
 
     vertices_enu_m: NDArray[np.float64]
@@ -49,6 +56,18 @@ class CityMeshData:
     building_top_m: NDArray[np.float64]
     origin_lla: tuple[float, float, float]
     source: str
+    structure_triangles_enu_m: NDArray[np.float64] = field(
+        default_factory=lambda: np.zeros((0, 3, 3))
+    )
+    triangle_structure: NDArray[np.int64] = field(
+        default_factory=lambda: np.zeros(0, dtype=np.int64)
+    )
+    structure_names: tuple[str, ...] = ()
+
+    @property
+    def has_structures(self) -> bool:
+        """Whether the city holds any structure triangle."""
+        return len(self.structure_triangles_enu_m) > 0
 
 
 @dataclass(frozen=True)

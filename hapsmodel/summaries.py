@@ -82,10 +82,36 @@ def scenario_summary(scn: Scenario) -> dict[str, Any]:
             "buildings": int(scn.city.building_top_m.size),
             "triangles": int(scn.city.faces.shape[0]),
             "report": scn.metadata.get("city_report", ""),
+            "structures": _structure_summary(scn),
         },
         "errors": scn.errors.name,
         "settings": dict(scn.settings.__dict__),
     }
+
+
+def _structure_summary(scn: Scenario) -> dict[str, int]:
+    """Structures (viaducts, decks, meshes) and the receivers whose sky they reach."""
+    meta = scn.metadata
+    return {
+        "count": len(scn.city.structure_names),
+        "triangles": int(scn.city.structure_triangles_enu_m.shape[0]),
+        "receivers_with_structures_in_sky": int(meta.get("receivers_with_structures_in_sky", 0)),
+        "receivers_under_structures": int(meta.get("receivers_under_structures", 0)),
+        "receivers_dropped_inside_structures": int(
+            meta.get("receivers_dropped_inside_structures", 0)
+        ),
+    }
+
+
+def _structure_line(s: dict[str, int]) -> list[str]:
+    if not s["count"]:
+        return []
+    return [
+        f"structures    {s['count']} ({s['triangles']} triangles): "
+        f"{s['receivers_with_structures_in_sky']} receivers have one in their sky (it sets "
+        f"the mask in some bin), {s['receivers_under_structures']} stand under one, "
+        f"{s['receivers_dropped_inside_structures']} dropped inside one"
+    ]
 
 
 def format_scenario_summary(s: dict[str, Any]) -> str:
@@ -97,6 +123,7 @@ def format_scenario_summary(s: dict[str, Any]) -> str:
         f"city          {s['city']['source']}: {s['city']['buildings']} buildings, "
         f"{s['city']['triangles']} triangles",
         f"city report   {s['city']['report']}",
+        *_structure_line(s["city"]["structures"]),
         f"receivers     {s['receivers']} street receivers, {s['roi_receivers']} in the ROI "
         f"(mean skyline > {s['settings']['skyline_threshold_deg']:g} deg), ids "
         f"{s['receiver_ids']['first']} to {s['receiver_ids']['last']}",

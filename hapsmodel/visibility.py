@@ -16,8 +16,15 @@ costs one ray plus one per building that raises its skyline, and the result is e
 is traced first and the other directions start just above its skyline, since only a higher
 skyline can raise the bin maximum.
 
+Structures (viaducts, decks, any mesh: :attr:`CityMeshData.structure_triangles_enu_m`) are not
+ground-standing prisms, so a ray can pass under one that blocks the sky higher up and the climb
+would miss it; their skyline in every traced direction is found exactly by
+:func:`hapsmodel.silhouette.structure_skyline_rad`, and a direction's value is the higher of the
+two. A city without structures gets the climb's masks alone, bit for bit.
+
 Reference (:func:`skyline_masks_raster`): a full raster of occlusion rays at every
-0.1 deg x 0.1 deg cell of the upper hemisphere; used by tests and the benchmark.
+0.1 deg x 0.1 deg cell of the upper hemisphere (buildings and structures); used by tests and
+the benchmark.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from hapsmodel import geodesy
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.scenario import CityMeshData
+from hapsmodel.silhouette import structure_skyline_rad
 
 __all__ = [
     "DEFAULT_SUB_AZIMUTHS",
@@ -42,6 +50,7 @@ __all__ = [
     "line_of_sight",
     "skyline_masks",
     "skyline_masks_raster",
+    "structure_masks",
 ]
 
 N_AZIMUTH_BINS = 360
@@ -83,17 +92,29 @@ class RayTracer:
 
     Coordinates are shifted to the mesh's bounding-box centre before going to Embree's
     single-precision arithmetic, which keeps hit positions accurate to ~0.1 mm.
+
+    Parameters
+    ----------
+    mesh : CityMeshData
+    threads : int
+        Threads that cast large batches of rays.
+    structures : bool
+        Also trace the mesh's structure triangles (after the building faces, so a face index
+        below ``len(mesh.faces)`` is a building's). The climbing search needs building faces
+        only; the raster reference traces both.
     """
 
-    def __init__(self, mesh: CityMeshData, threads: int = 2) -> None:
+    def __init__(self, mesh: CityMeshData, threads: int = 2, structures: bool = False) -> None:
         vertices = np.asarray(mesh.vertices_enu_m, float)
-        faces = np.asarray(mesh.faces, np.int64)
-        if faces.size == 0:
+        triangles = vertices[np.asarray(mesh.faces, np.int64)].reshape(-1, 3, 3)
+        if structures:
+            triangles = np.concatenate([triangles, mesh.structure_triangles_enu_m])
+        if len(triangles) == 0:
             raise InvalidInputError("the city mesh has no triangles: there is nothing to trace")
-        self.shift_m = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+        corners = triangles.reshape(-1, 3)
+        self.shift_m = 0.5 * (corners.min(axis=0) + corners.max(axis=0))
         self._scene = rtcore_scene.EmbreeScene()
-        triangles = (vertices[faces] - self.shift_m).astype(np.float32)
-        mesh_construction.TriangleMesh(self._scene, triangles)
+        mesh_construction.TriangleMesh(self._scene, (triangles - self.shift_m).astype(np.float32))
         self.face_top_m = np.asarray(mesh.building_top_m, float)[np.asarray(mesh.face_building)]
         self._threads = max(1, int(threads))
         self._pool = ThreadPoolExecutor(self._threads) if self._threads > 1 else None
@@ -184,8 +205,24 @@ def _sub_azimuths_deg(sub_azimuths: int) -> NDArray[np.float64]:
     return (np.arange(sub_azimuths) - 0.5 * (sub_azimuths - 1)) / sub_azimuths
 
 
-def _chunk_masks(tracer: RayTracer, rx: NDArray, offsets_deg: NDArray) -> NDArray[np.float64]:
-    """Bin masks (n, 360) in radians for one chunk of receivers."""
+def _chunk_masks(
+    tracer: RayTracer | None, rx: NDArray, offsets_deg: NDArray, structures: NDArray
+) -> NDArray[np.float64]:
+    """Bin masks (n, 360) in radians for one chunk of receivers.
+
+    ``tracer`` traces the buildings (None for a city without any); ``structures`` holds the
+    structure triangles (T, 3, 3), possibly none.
+    """
+    best = _building_masks(tracer, rx, offsets_deg) if tracer is not None else 0.0
+    if len(structures):
+        per_direction = structure_skyline_rad(structures, rx, len(offsets_deg))
+        per_bin = per_direction.reshape(len(rx), N_AZIMUTH_BINS, len(offsets_deg)).max(axis=2)
+        return np.maximum(best, np.maximum(per_bin, 0.0))
+    return best
+
+
+def _building_masks(tracer: RayTracer, rx: NDArray, offsets_deg: NDArray) -> NDArray[np.float64]:
+    """Bin masks (n, 360) in radians of the buildings alone (the climbing search)."""
     n = len(rx)
     bins_deg = np.arange(N_AZIMUTH_BINS, dtype=float)
     centre = len(offsets_deg) // 2
@@ -215,9 +252,10 @@ def skyline_masks(
     Parameters
     ----------
     mesh : CityMeshData
-        City of vertical prisms reaching below street level (as built by ``hapsmodel.cities``).
+        City of vertical prisms reaching below street level (as built by ``hapsmodel.cities``),
+        and any structures.
     receivers_enu_m : array_like, shape (N, 3)
-        Receiver antenna positions in the mesh's ENU frame, outside every building.
+        Receiver antenna positions in the mesh's ENU frame, outside every building and solid.
     sub_azimuths : int
         Directions traced per 1-degree bin (the bin value is their maximum); 1 traces the
         bin's centre only, one direction per degree as the method does.
@@ -226,17 +264,35 @@ def skyline_masks(
     progress : callable, optional
         Called with the number of receivers finished after every batch.
     tracer : RayTracer, optional
-        Reuse an existing tracer of the same mesh.
+        Reuse an existing tracer of the same mesh's buildings.
     """
     rx = _check_receivers(receivers_enu_m)
     offsets_deg = _sub_azimuths_deg(sub_azimuths)
-    tracer = tracer or RayTracer(mesh)
+    if tracer is None and len(mesh.faces):
+        tracer = RayTracer(mesh)
+    structures = np.asarray(mesh.structure_triangles_enu_m, float)
     masks = np.empty((len(rx), N_AZIMUTH_BINS))
     for start in range(0, len(rx), chunk_receivers):
         stop = min(start + chunk_receivers, len(rx))
-        masks[start:stop] = _chunk_masks(tracer, rx[start:stop], offsets_deg)
+        masks[start:stop] = _chunk_masks(tracer, rx[start:stop], offsets_deg, structures)
         if progress is not None:
             progress(stop - start)
+    return np.degrees(masks)
+
+
+def structure_masks(
+    mesh: CityMeshData, receivers_enu_m: ArrayLike, sub_azimuths: int = DEFAULT_SUB_AZIMUTHS
+) -> NDArray[np.float64]:
+    """Masks of the mesh's structures alone, degrees, shape (N, 360) (0 where none rises).
+
+    Bins as in :func:`skyline_masks`, whose masks are the maximum of these and the buildings'.
+    """
+    rx = _check_receivers(receivers_enu_m)
+    structures = np.asarray(mesh.structure_triangles_enu_m, float)
+    offsets_deg = _sub_azimuths_deg(sub_azimuths)
+    masks = np.zeros((len(rx), N_AZIMUTH_BINS))
+    if len(structures):
+        masks = _chunk_masks(None, rx, offsets_deg, structures)
     return np.degrees(masks)
 
 
@@ -252,7 +308,8 @@ def skyline_masks_raster(
     rows at elevations ``(j + 0.5) step_deg``. The sky of a column opens between the centre of
     its highest blocked cell and the next cell's centre; the estimate is their midpoint (0 when
     no cell is blocked), within ``step_deg / 2`` of the truth. The bin value is the maximum
-    over its columns.
+    over its columns. Buildings and structures are traced alike (a ``tracer`` passed in must
+    have been built with ``structures=True`` for a city with structures).
     """
     rx = _check_receivers(receivers_enu_m)
     per_bin = round(1.0 / step_deg)
@@ -260,7 +317,7 @@ def skyline_masks_raster(
     n_el = round(90.0 / step_deg)
     el = np.radians((np.arange(n_el) + 0.5) * step_deg)
     directions = geodesy.enu_unit_vector(np.repeat(az, n_el), np.tile(el, az.size))
-    tracer = tracer or RayTracer(mesh)
+    tracer = tracer or RayTracer(mesh, structures=True)
     masks = np.empty((len(rx), N_AZIMUTH_BINS))
     for i, origin in enumerate(rx):
         blocked = tracer.occluded(np.broadcast_to(origin, directions.shape), directions)

@@ -154,8 +154,8 @@ def test_read_arrays_are_read_only(scenario_file: Path) -> None:
 
 def test_layout_matches_the_documented_schema(scenario: Scenario, scenario_file: Path) -> None:
     with h5py.File(scenario_file, "r") as h5:
-        assert h5.attrs["schema_version"] == scenario_io.SCENARIO_SCHEMA_VERSION == 2
-        assert scenario_io.READABLE_SCENARIO_SCHEMA_VERSIONS == (1, 2)
+        assert h5.attrs["schema_version"] == scenario_io.SCENARIO_SCHEMA_VERSION == 3
+        assert scenario_io.READABLE_SCENARIO_SCHEMA_VERSIONS == (1, 2, 3)
         assert h5.attrs["kind"] == scenario_io.SCENARIO_KIND == "hapsmodel-scenario"
         assert isinstance(h5.attrs["hapsmodel_version"], str)
         skyline = h5["/receivers/skyline_el_deg"]
@@ -364,12 +364,12 @@ def _delete(path: str, attr: str | None = None) -> Callable[[h5py.File], None]:
 EDITS = {
     "schema version 99": (
         _set_attr("/", "schema_version", 99),
-        r"schema version 99, but hapsmodel .* reads scenario schema version\(s\) 1, 2 only; "
+        r"schema version 99, but hapsmodel .* reads scenario schema version\(s\) 1, 2, 3 only; "
         "upgrade",
     ),
     "schema version 0": (
         _set_attr("/", "schema_version", 0),
-        r"schema version 0, but hapsmodel .* version\(s\) 1, 2 only; rebuild it with `hapsmodel "
+        r"schema version 0, but hapsmodel .* version\(s\) 1, 2, 3 only; rebuild it with `hapsmodel "
         r"build` with this version of hapsmodel",
     ),
     "schema version is text": (_set_attr("/", "schema_version", "1"), "non-integer"),

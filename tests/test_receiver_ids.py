@@ -31,11 +31,19 @@ def test_the_shipped_demo_names_its_grid_receivers() -> None:
         assert h5["/receivers/id"].shape == (demo.n_receivers,)
 
 
+STRUCTURE_DATASETS = (
+    "/city/structure_triangles_enu_m",
+    "/city/triangle_structure",
+    "/city/structure_names",
+)
+
+
 def _as_schema_v1(source: Path, target: Path) -> None:
     """A copy of ``source`` as hapsmodel wrote it with schema version 1: no /receivers/id."""
     target.write_bytes(source.read_bytes())
     with h5py.File(target, "r+") as h5:
-        del h5["/receivers/id"]
+        for path in ("/receivers/id", *STRUCTURE_DATASETS):
+            del h5[path]
         h5.attrs["schema_version"] = np.int64(1)
 
 
@@ -52,9 +60,9 @@ def test_a_schema_v1_file_reads_with_generated_ids(tmp_path: Path) -> None:
     np.testing.assert_array_equal(upgraded.skyline_el_deg, demo.skyline_el_deg)
     np.testing.assert_array_equal(upgraded.receivers_ecef_m, demo.receivers_ecef_m)
     resaved = tmp_path / "resaved.h5"
-    upgraded.save(resaved)  # written as schema version 2, with the generated ids stored
+    upgraded.save(resaved)  # written as schema version 3, with the generated ids stored
     with h5py.File(resaved, "r") as h5:
-        assert h5.attrs["schema_version"] == 2
+        assert h5.attrs["schema_version"] == 3
         assert tuple(h5["/receivers/id"].asstr()[()]) == upgraded.receiver_ids
 
 

@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 from shapely.geometry import LineString, Polygon
 
 from hapsmodel.cities.frame import check_origin
+from hapsmodel.cities.structures import Structures
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.scenario import CityMeshData
 
@@ -67,6 +68,9 @@ class City:
         Reason -> number of input features that were skipped.
     notes : dict
         How values were obtained or repaired (rule -> count), e.g. which OSM tag gave the height.
+    structures : Structures
+        Occluders that are not ground-standing prisms (viaducts, decks, meshes); none by
+        default.
     """
 
     origin_lla: tuple[float, float, float]
@@ -77,6 +81,7 @@ class City:
     source: str = "unknown"
     skipped: dict[str, int] = field(default_factory=dict)
     notes: dict[str, int] = field(default_factory=dict)
+    structures: Structures = field(default_factory=Structures.empty)
 
     def __post_init__(self) -> None:
         origin = check_origin(self.origin_lla)
@@ -138,7 +143,7 @@ class City:
         -------
         CityMeshData
             Vertices (float64 ENU metres), triangles, the building index of every face and
-            every building's roof elevation.
+            every building's roof elevation; and the triangles of the structures.
         """
         floor_m = self.floor_m
         vertices, faces, owners = [], [], []
@@ -158,6 +163,9 @@ class City:
             building_top_m=self.top_m.astype(np.float64),
             origin_lla=self.origin_lla,
             source=self.source,
+            structure_triangles_enu_m=np.array(self.structures.triangles_enu_m),
+            triangle_structure=np.array(self.structures.owner),
+            structure_names=self.structures.names,
         )
 
     def ground_z_m(self, east_m: ArrayLike, north_m: ArrayLike) -> NDArray[np.float64]:
@@ -203,6 +211,8 @@ class City:
         line += f", {len(self.streets)} streets"
         if self.notes:
             line += "; " + ", ".join(f"{why}: {n}" for why, n in self.notes.items())
+        if self.structures.n_structures:
+            line += "; " + self.structures.report()
         return line
 
     @cached_property

@@ -1,4 +1,4 @@
-"""The scenario file ``scenario.h5`` (schema version 2): writing and reading.
+"""The scenario file ``scenario.h5`` (schema version 3): writing and reading.
 
 :func:`write_scenario` stores a scenario atomically
 (:func:`~hapsmodel.files.hdf5.atomic_write`) after checking its content with the reader's
@@ -8,8 +8,9 @@ damaged, foreign or outdated file fails with one :class:`~hapsmodel.exceptions.D
 naming the file, the problem and the fix instead of failing later in the solvers. The writer
 reports a bad field as :class:`~hapsmodel.exceptions.InvalidInputError`. This module knows the
 layout, not the :class:`~hapsmodel.scenario.Scenario` type, which builds itself from the
-fields. The layout is specified in ``docs/file-formats.md``. Files of schema version 1 (no
-receiver ids) are still read; their receivers get generated ids.
+fields. The layout is specified in ``docs/file-formats.md``. Files of older schema versions are
+still read: version 1 stored no receiver ids (its receivers get generated ids), versions 1 and 2
+no structures (their cities have none).
 """
 
 from __future__ import annotations
@@ -60,10 +61,10 @@ __all__ = [
     "write_scenario",
 ]
 
-SCENARIO_SCHEMA_VERSION = 2
+SCENARIO_SCHEMA_VERSION = 3
 """Schema version that :func:`write_scenario` writes."""
 
-READABLE_SCENARIO_SCHEMA_VERSIONS: tuple[int, ...] = (1, 2)
+READABLE_SCENARIO_SCHEMA_VERSIONS: tuple[int, ...] = (1, 2, 3)
 """Schema versions that :func:`read_scenario_fields` reads."""
 
 SCENARIO_KIND = "hapsmodel-scenario"
@@ -92,7 +93,7 @@ _GZIP: dict[str, Any] = {
 
 
 def write_scenario(scenario: Any, path: str | Path) -> None:
-    """Write a :class:`~hapsmodel.scenario.Scenario` to ``path`` (schema version 2), atomically.
+    """Write a :class:`~hapsmodel.scenario.Scenario` to ``path`` (schema version 3), atomically.
 
     The content is checked first with the reader's rules, so nothing is written (and an
     existing file is kept) when a check fails. Skyline elevations are stored as float32
@@ -311,6 +312,7 @@ def _fields_of(content: Content) -> dict[str, Any]:
             top[spec.field] = array
     for name in ("sat_names", "receiver_ids"):
         top[name] = tuple(str(text) for text in top[name])
+    city["structure_names"] = tuple(str(text) for text in city["structure_names"])
     city.update(
         origin_lla=tuple(float(v) for v in content.city_origin_lla),
         source=content.city_source,

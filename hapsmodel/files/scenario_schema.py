@@ -108,6 +108,19 @@ DATASETS = (
     DatasetSpec("/city/faces", "city.faces", "int", ("F", 3), compress=True),
     DatasetSpec("/city/face_building", "city.face_building", "int", ("F",), compress=True),
     DatasetSpec("/city/building_top_m", "city.building_top_m", "float", ("B",), "m"),
+    DatasetSpec(
+        "/city/structure_triangles_enu_m",
+        "city.structure_triangles_enu_m",
+        "float",
+        ("T", 3, 3),
+        "m",
+        compress=True,
+        since=3,
+    ),
+    DatasetSpec(
+        "/city/triangle_structure", "city.triangle_structure", "int", ("T",), compress=True, since=3
+    ),
+    DatasetSpec("/city/structure_names", "city.structure_names", "str", ("C",), since=3),
 )
 
 
@@ -125,6 +138,9 @@ def upgraded(spec: DatasetSpec, arrays: Mapping[str, NDArray[Any]]) -> NDArray[A
     if spec.path == "/receivers/id":
         n_receivers = arrays["/receivers/lla"].shape[0]
         return np.asarray(generated_receiver_ids(n_receivers), dtype=object)
+    if spec.since == 3 and spec.path.startswith("/city/"):  # no structures before version 3
+        empty = {"float": np.zeros((0, 3, 3)), "int": np.zeros(0, np.int64)}
+        return empty.get(spec.kind, np.zeros(0, dtype=object))
     raise FormatError(f"dataset {spec.path} is missing")  # pragma: no cover - a schema bug
 
 
@@ -266,7 +282,7 @@ def _check_lla(label: str, lla: NDArray[np.float64]) -> None:
     _check_interval(f"{label} longitude (column 1)", lla[:, 1], -180.0, 180.0)
 
 
-def _check_ids(label: str, ids: NDArray[Any]) -> None:
+def _check_ids(label: str, ids: NDArray[Any], owner: str = "receiver") -> None:
     """Ids must be non-empty, without surrounding spaces, and unique."""
     for index, name in enumerate(ids):
         if not name or name != name.strip():
@@ -279,7 +295,7 @@ def _check_ids(label: str, ids: NDArray[Any]) -> None:
         repeated = names[counts > 1]
         raise FormatError(
             f"{label} repeats the id {str(repeated[0])!r} ({int(counts.max())} times; "
-            f"{repeated.size} ids repeated); every receiver needs its own id"
+            f"{repeated.size} ids repeated); every {owner} needs its own id"
         )
 
 
@@ -303,6 +319,8 @@ def _check_values(arrays: Mapping[str, NDArray[Any]], dims: dict[str, tuple[int,
     _check_indices("/epochs/worst", arrays["/epochs/worst"], dims["E"])
     _check_indices("/city/faces", arrays["/city/faces"], dims["V"])
     _check_indices("/city/face_building", arrays["/city/face_building"], dims["B"])
+    _check_indices("/city/triangle_structure", arrays["/city/triangle_structure"], dims["C"])
+    _check_ids("/city/structure_names", arrays["/city/structure_names"], "structure")
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
