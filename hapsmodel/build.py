@@ -116,15 +116,14 @@ def _outside_structures(
 
 def _structure_counts(mesh: CityMeshData, rx_enu: NDArray, skyline: NDArray, sub: int) -> dict:
     """How many receivers have a structure in their sky (it sets the mask in some bin), and
-    how many stand under one (their whole sky is blocked by it)."""
+    how many stand under one (it blocks the whole sky: every bin 90 deg)."""
     if not mesh.has_structures:
         return {}
-    overhead = visibility.structure_masks(mesh, rx_enu, sub).astype(np.float32).astype(float)
-    sets_mask = (overhead > 0.0) & (overhead >= skyline)
+    sets_mask = visibility.structure_masks(mesh, rx_enu, skyline, sub)
     return {
         "structures": len(mesh.structure_names),
         "receivers_with_structures_in_sky": int(sets_mask.any(axis=1).sum()),
-        "receivers_under_structures": int((overhead >= 90.0).all(axis=1).sum()),
+        "receivers_under_structures": int((sets_mask & (skyline >= 90.0)).all(axis=1).sum()),
     }
 
 
@@ -321,8 +320,8 @@ def build_scenario(
     mesh = city.mesh()
     rx_enu, rx_ids, rx_info = _place_receivers(spec, city)
     # rounded to float32 as stored in scenario.h5, so the built and the loaded scenario agree
-    skyline = trace_masks(mesh, rx_enu, progress, checkpoint, executor, spec.skyline_sub_azimuths)
-    skyline = skyline.astype(np.float32).astype(float)
+    traced = trace_masks(mesh, rx_enu, progress, checkpoint, executor, spec.skyline_sub_azimuths)
+    skyline = traced.astype(np.float32).astype(float)
     rx_lla = receivers.enu_to_lla(city, rx_enu)
     rx_ecef = geodesy.lla_to_ecef(rx_lla[:, 0], rx_lla[:, 1], rx_lla[:, 2])
     roi = region_of_interest(skyline, spec.settings.skyline_threshold_deg)
@@ -341,7 +340,7 @@ def build_scenario(
         "city_report": city.report(),
         "orbit_source": orbit_source,
         **rx_info,
-        **_structure_counts(mesh, rx_enu, skyline, spec.skyline_sub_azimuths),
+        **_structure_counts(mesh, rx_enu, traced, spec.skyline_sub_azimuths),
     }
     return Scenario(
         receivers_lla=rx_lla,

@@ -40,6 +40,7 @@ def structure_skyline_rad(
     triangles_enu_m: NDArray[np.float64],
     receivers_enu_m: NDArray[np.float64],
     sub_azimuths: int,
+    floor_rad: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Highest elevation (rad) of any structure triangle in every traced direction.
 
@@ -51,20 +52,30 @@ def structure_skyline_rad(
         Receiver positions, metres.
     sub_azimuths : int
         Directions per 1-degree bin (S).
+    floor_rad : ndarray (N, 360), optional
+        A known lower bound of each bin's mask (e.g. the buildings' skyline): a triangle that
+        cannot rise above it in any bin its shadow spans is skipped, as is a direction whose
+        bin floor the triangle cannot exceed. Default 0 (the horizon).
 
     Returns
     -------
     ndarray (N, 360 * S)
-        Direction ``j`` is azimuth ``(j - (S - 1) / 2) / S`` deg; ``-inf`` where no triangle
-        lies in that direction, ``pi / 2`` where one is overhead.
+        Direction ``j`` is azimuth ``(j - (S - 1) / 2) / S`` deg; the highest elevation of the
+        structures there where it exceeds ``floor_rad``, ``pi / 2`` where one is overhead, and
+        otherwise ``-inf`` or some value not above the floor.
     """
     triangles = np.ascontiguousarray(triangles_enu_m, dtype=np.float64).reshape(-1, 3, 3)
     receivers = np.ascontiguousarray(receivers_enu_m, dtype=np.float64).reshape(-1, 3)
-    return _skyline(triangles, receivers, int(sub_azimuths))
+    if floor_rad is None:
+        floor_rad = np.zeros((len(receivers), 360))
+    floor = np.ascontiguousarray(floor_rad, dtype=np.float64)
+    return _skyline(triangles, receivers, int(sub_azimuths), floor)
 
 
 @numba.njit(cache=True, parallel=True)
-def _skyline(triangles: NDArray, receivers: NDArray, sub: int) -> NDArray:  # pragma: no cover
+def _skyline(
+    triangles: NDArray, receivers: NDArray, sub: int, floor: NDArray
+) -> NDArray:  # pragma: no cover - compiled
     n_dir = 360 * sub
     centre = 0.5 * (sub - 1)
     out = np.full((receivers.shape[0], n_dir), -np.inf)
@@ -74,9 +85,17 @@ def _skyline(triangles: NDArray, receivers: NDArray, sub: int) -> NDArray:  # pr
             for v in range(3):
                 for c in range(3):
                     rel[v, c] = triangles[t, v, c] - receivers[i, c]
-            first, last = _direction_span(rel, sub, centre, n_dir)
+            top = max(rel[0, 2], rel[1, 2], rel[2, 2])
+            if top <= 0.0:
+                continue  # wholly below the receiver's horizon
+            first, last, near_m = _shadow(rel, sub, centre, n_dir)
+            bound = math.atan2(top, near_m)
+            if not _rises_above(floor[i], bound, first, last, sub):
+                continue
             for j in range(first, last + 1):
                 k = j % n_dir
+                if bound <= floor[i, k // sub] or bound <= out[i, k]:
+                    continue
                 az = math.radians((k - centre) / sub)
                 el = _triangle_elevation(rel, math.sin(az), math.cos(az))
                 if el > out[i, k]:
@@ -85,24 +104,45 @@ def _skyline(triangles: NDArray, receivers: NDArray, sub: int) -> NDArray:  # pr
 
 
 @numba.njit(cache=True)
-def _direction_span(
-    rel: NDArray, sub: int, centre: float, n_dir: int
-) -> tuple[int, int]:  # pragma: no cover - compiled
-    """Indices (unwrapped, inclusive) of the traced directions the triangle's shadow spans.
+def _rises_above(
+    floor: NDArray, bound: float, first: int, last: int, sub: int
+) -> bool:  # pragma: no cover - compiled
+    """Whether ``bound`` exceeds the floor of some bin between directions first..last."""
+    n_dir = 360 * sub
+    for j in range(first, last + 1, sub):
+        if bound > floor[(j % n_dir) // sub]:
+            return True
+    return bound > floor[(last % n_dir) // sub]
 
-    All directions when the receiver lies under (or on an edge of) the projected triangle;
-    else the smallest azimuth interval holding the three vertices (less than 180 deg, as the
-    projected triangle is convex and misses the receiver), widened by one direction each side.
+
+@numba.njit(cache=True)
+def _shadow(
+    rel: NDArray, sub: int, centre: float, n_dir: int
+) -> tuple[int, int, float]:  # pragma: no cover - compiled
+    """The traced directions (unwrapped, inclusive) the triangle's horizontal projection spans,
+    and the horizontal distance from the receiver to that projection (metres).
+
+    All directions and distance 0 when the receiver lies under (or on an edge of) the
+    projection; else the smallest azimuth interval holding the three vertices (less than 180
+    deg, as the projection is convex and misses the receiver), widened by one direction each
+    side.
     """
     inside_pos = True
     inside_neg = True
+    near2 = np.inf
     for v in range(3):
         w = (v + 1) % 3
-        cross = rel[v, 0] * rel[w, 1] - rel[v, 1] * rel[w, 0]
+        ax, ay = rel[v, 0], rel[v, 1]
+        ex, ey = rel[w, 0] - ax, rel[w, 1] - ay
+        cross = ax * rel[w, 1] - ay * rel[w, 0]
         inside_pos = inside_pos and cross >= 0.0
         inside_neg = inside_neg and cross <= 0.0
+        length2 = ex * ex + ey * ey
+        f = 0.0 if length2 == 0.0 else min(1.0, max(0.0, -(ax * ex + ay * ey) / length2))
+        px, py = ax + f * ex, ay + f * ey
+        near2 = min(near2, px * px + py * py)
     if inside_pos or inside_neg:
-        return 0, n_dir - 1
+        return 0, n_dir - 1, 0.0
     a0 = math.atan2(rel[0, 0], rel[0, 1])
     lo = 0.0
     hi = 0.0
@@ -113,7 +153,7 @@ def _direction_span(
         hi = max(hi, d)
     first = math.ceil(math.degrees(a0 + lo) * sub + centre) - 1
     last = math.floor(math.degrees(a0 + hi) * sub + centre) + 1
-    return first, last
+    return first, last, math.sqrt(near2)
 
 
 @numba.njit(cache=True)
@@ -124,34 +164,63 @@ def _triangle_elevation(
 
     ``s`` is the signed distance from the plane of the half-plane, ``t`` the distance along the
     direction; the triangle's points on the plane are its vertices with ``s = 0`` and its edge
-    crossings; the piece they bound is clipped to ``t >= 0``.
+    crossings (at most three points, kept as scalars); the piece they bound is clipped to
+    ``t >= 0``.
     """
-    s = np.empty(3)
-    t = np.empty(3)
-    for v in range(3):
-        s[v] = rel[v, 0] * cos_az - rel[v, 1] * sin_az
-        t[v] = rel[v, 0] * sin_az + rel[v, 1] * cos_az
-    pt = np.empty(3)
-    pz = np.empty(3)
+    s0 = rel[0, 0] * cos_az - rel[0, 1] * sin_az
+    s1 = rel[1, 0] * cos_az - rel[1, 1] * sin_az
+    s2 = rel[2, 0] * cos_az - rel[2, 1] * sin_az
+    if (s0 > 0.0 and s1 > 0.0 and s2 > 0.0) or (s0 < 0.0 and s1 < 0.0 and s2 < 0.0):
+        return -np.inf
+    t0 = rel[0, 0] * sin_az + rel[0, 1] * cos_az
+    t1 = rel[1, 0] * sin_az + rel[1, 1] * cos_az
+    t2 = rel[2, 0] * sin_az + rel[2, 1] * cos_az
     n = 0
-    for v in range(3):
-        if s[v] == 0.0:
-            pt[n], pz[n] = t[v], rel[v, 2]
-            n += 1
-    for v in range(3):
-        w = (v + 1) % 3
-        if s[v] * s[w] < 0.0:
-            f = s[v] / (s[v] - s[w])
-            pt[n] = t[v] + f * (t[w] - t[v])
-            pz[n] = rel[v, 2] + f * (rel[w, 2] - rel[v, 2])
-            n += 1
+    pt_a = pz_a = pt_b = pz_b = pt_c = pz_c = 0.0
+    for v in range(6):  # vertices on the plane (v < 3), then edge crossings (v >= 3)
+        if v < 3:
+            sv = s0 if v == 0 else (s1 if v == 1 else s2)
+            if sv != 0.0:
+                continue
+            tv = t0 if v == 0 else (t1 if v == 1 else t2)
+            zv = rel[v, 2]
+        else:
+            a, b = v - 3, (v - 2) % 3
+            sa = s0 if a == 0 else (s1 if a == 1 else s2)
+            sb = s0 if b == 0 else (s1 if b == 1 else s2)
+            if not sa * sb < 0.0:
+                continue
+            ta = t0 if a == 0 else (t1 if a == 1 else t2)
+            tb = t0 if b == 0 else (t1 if b == 1 else t2)
+            f = sa / (sa - sb)
+            tv = ta + f * (tb - ta)
+            zv = rel[a, 2] + f * (rel[b, 2] - rel[a, 2])
+        if n == 0:
+            pt_a, pz_a = tv, zv
+        elif n == 1:
+            pt_b, pz_b = tv, zv
+        else:
+            pt_c, pz_c = tv, zv
+        n += 1
     best = -np.inf
-    for a in range(n):
-        if pt[a] >= 0.0:
-            best = max(best, math.atan2(pz[a], pt[a]))
-        for b in range(a + 1, n):
-            if (pt[a] < 0.0) != (pt[b] < 0.0):
-                z0 = pz[a] + (0.0 - pt[a]) / (pt[b] - pt[a]) * (pz[b] - pz[a])
-                if z0 > 0.0:
-                    return _HALF_PI
+    if n >= 1 and pt_a >= 0.0:
+        best = max(best, math.atan2(pz_a, pt_a))
+    if n >= 2:
+        if pt_b >= 0.0:
+            best = max(best, math.atan2(pz_b, pt_b))
+        if _overhead(pt_a, pz_a, pt_b, pz_b):
+            return _HALF_PI
+    if n >= 3:
+        if pt_c >= 0.0:
+            best = max(best, math.atan2(pz_c, pt_c))
+        if _overhead(pt_a, pz_a, pt_c, pz_c) or _overhead(pt_b, pz_b, pt_c, pz_c):
+            return _HALF_PI
     return best
+
+
+@numba.njit(cache=True, inline="always")
+def _overhead(ta: float, za: float, tb: float, zb: float) -> bool:  # pragma: no cover
+    """Whether the segment crosses the receiver's vertical line (t = 0) above the receiver."""
+    if (ta < 0.0) == (tb < 0.0):
+        return False
+    return za + (0.0 - ta) / (tb - ta) * (zb - za) > 0.0

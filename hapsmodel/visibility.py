@@ -211,14 +211,22 @@ def _chunk_masks(
     """Bin masks (n, 360) in radians for one chunk of receivers.
 
     ``tracer`` traces the buildings (None for a city without any); ``structures`` holds the
-    structure triangles (T, 3, 3), possibly none.
+    structure triangles (T, 3, 3), possibly none. Structures are searched above the
+    buildings' masks, which they can only raise.
     """
-    best = _building_masks(tracer, rx, offsets_deg) if tracer is not None else 0.0
+    zeros = np.zeros((len(rx), N_AZIMUTH_BINS))
+    best = _building_masks(tracer, rx, offsets_deg) if tracer is not None else zeros
     if len(structures):
-        per_direction = structure_skyline_rad(structures, rx, len(offsets_deg))
-        per_bin = per_direction.reshape(len(rx), N_AZIMUTH_BINS, len(offsets_deg)).max(axis=2)
-        return np.maximum(best, np.maximum(per_bin, 0.0))
+        return np.maximum(best, _structure_bins(structures, rx, len(offsets_deg), best))
     return best
+
+
+def _structure_bins(
+    structures: NDArray, rx: NDArray, sub_azimuths: int, floor_rad: NDArray
+) -> NDArray[np.float64]:
+    """Per bin, the structures' highest elevation (rad) where it exceeds ``floor_rad``."""
+    per_direction = structure_skyline_rad(structures, rx, sub_azimuths, floor_rad)
+    return per_direction.reshape(len(rx), N_AZIMUTH_BINS, sub_azimuths).max(axis=2)
 
 
 def _building_masks(tracer: RayTracer, rx: NDArray, offsets_deg: NDArray) -> NDArray[np.float64]:
@@ -281,19 +289,36 @@ def skyline_masks(
 
 
 def structure_masks(
-    mesh: CityMeshData, receivers_enu_m: ArrayLike, sub_azimuths: int = DEFAULT_SUB_AZIMUTHS
-) -> NDArray[np.float64]:
-    """Masks of the mesh's structures alone, degrees, shape (N, 360) (0 where none rises).
+    mesh: CityMeshData,
+    receivers_enu_m: ArrayLike,
+    skyline_el_deg: ArrayLike,
+    sub_azimuths: int = DEFAULT_SUB_AZIMUTHS,
+) -> NDArray[np.bool_]:
+    """Which bins of the receivers' masks the structures set, shape (N, 360).
 
-    Bins as in :func:`skyline_masks`, whose masks are the maximum of these and the buildings'.
+    Parameters
+    ----------
+    mesh : CityMeshData
+    receivers_enu_m : array_like (N, 3)
+    skyline_el_deg : array_like (N, 360)
+        The masks :func:`skyline_masks` traced for these receivers and ``sub_azimuths``.
+    sub_azimuths : int
+
+    Returns
+    -------
+    ndarray (N, 360) bool
+        True where a structure rises to the bin's mask (above the horizon): the bin would be
+        lower without the structures, or equal where a building rises exactly as high.
     """
     rx = _check_receivers(receivers_enu_m)
     structures = np.asarray(mesh.structure_triangles_enu_m, float)
-    offsets_deg = _sub_azimuths_deg(sub_azimuths)
-    masks = np.zeros((len(rx), N_AZIMUTH_BINS))
-    if len(structures):
-        masks = _chunk_masks(None, rx, offsets_deg, structures)
-    return np.degrees(masks)
+    if not len(structures):
+        return np.zeros((len(rx), N_AZIMUTH_BINS), dtype=bool)
+    mask_rad = np.radians(np.asarray(skyline_el_deg, float))
+    # searched just below the masks, so only the triangles that reach them are evaluated
+    floor_rad = np.maximum(mask_rad - 1e-9, 0.0)
+    bins = _structure_bins(structures, rx, len(_sub_azimuths_deg(sub_azimuths)), floor_rad)
+    return (bins > 0.0) & (bins >= mask_rad - 1e-9)
 
 
 def skyline_masks_raster(
