@@ -13,7 +13,7 @@ from hapsmodel.figures.common import png_bytes
 from hapsmodel.figures.fronts import pareto_fronts, reduction_bars
 from hapsmodel.figures.history import convergence, elite_history, runtime_history
 from hapsmodel.figures.maps import city_map, peb_maps, receiver_peb_m
-from hapsmodel.figures.sky import configuration_skyplots, satellite_tracks
+from hapsmodel.figures.sky import configuration_skyplots, satellite_tracks, skyline_skyplots
 from hapsmodel.figures.statistics import day_curves, peb_cdf
 
 __all__ = [
@@ -30,4 +30,5 @@ __all__ = [
     "reduction_bars",
     "runtime_history",
     "satellite_tracks",
+    "skyline_skyplots",
 ]

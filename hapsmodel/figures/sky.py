@@ -1,5 +1,5 @@
-"""Skyplots seen from the region centre: the satellites' tracks over the day, and the HAPS of
-configurations per count and solver with overlapping HAPS marked."""
+"""Skyplots: the satellites' tracks over the day and the HAPS of configurations per count and
+solver seen from the region centre (overlapping HAPS marked), and receivers' skyline masks."""
 
 from __future__ import annotations
 
@@ -7,13 +7,21 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import geodesy
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.figures.common import colour, new_figure, no_data, polar_sky
 from hapsmodel.scenario import Scenario
 
-__all__ = ["OVERLAP_DEG", "SkyPoints", "configuration_skyplots", "overlaps", "satellite_tracks"]
+__all__ = [
+    "OVERLAP_DEG",
+    "SkyPoints",
+    "configuration_skyplots",
+    "overlaps",
+    "satellite_tracks",
+    "skyline_skyplots",
+]
 
 OVERLAP_DEG = 2.0
 """HAPS closer than this angle to another (as seen from the centre) are marked as overlapping."""
@@ -114,3 +122,34 @@ def _draw_count(ax, configurations: Mapping[str, Mapping[int, SkyPoints]], n: in
         ax.scatter(np.radians(az_deg[close]), 90.0 - el_deg[close], s=170, facecolors="none",
                    edgecolors="red", linewidths=1.3, zorder=4,
                    label=f"overlap (< {overlap_deg:g}°)")  # fmt: skip
+
+
+def skyline_skyplots(masks_by_site: Mapping[str, Mapping[str, ArrayLike]]) -> Figure:
+    """Skyline masks of a few receivers, one skyplot per receiver, one curve per variant.
+
+    Parameters
+    ----------
+    masks_by_site : mapping
+        Receiver label -> {variant label (e.g. ``"buildings"``, ``"with bridges"``) -> mask
+        (360,) degrees}. The first variant's blocked sky is shaded grey, each later variant's
+        extra blocked sky in its colour; a mask of 90 deg (a structure overhead) fills the plot.
+    """
+    sites = list(masks_by_site)
+    if not sites:
+        raise InvalidInputError("skyline_skyplots needs at least one receiver's masks")
+    fig = new_figure(4.2 * len(sites), 4.8)
+    theta = np.radians(np.append(np.arange(360), 360.0))
+    horizon = np.full(theta.shape, 90.0)
+    for column, site in enumerate(sites):
+        ax = fig.add_subplot(1, len(sites), column + 1, projection="polar")
+        polar_sky(ax)
+        previous = horizon
+        for index, (label, mask) in enumerate(masks_by_site[site].items()):
+            radius = 90.0 - np.append(np.asarray(mask, float), np.asarray(mask, float)[0])
+            shade = "0.75" if index == 0 else colour(index)
+            ax.fill_between(theta, radius, previous, color=shade, alpha=0.6, lw=0)
+            ax.plot(theta, radius, color="k" if index == 0 else colour(index), lw=1, label=label)
+            previous = np.minimum(previous, radius)
+        ax.set_title(site, fontsize=10)
+    fig.axes[0].legend(loc="lower left", bbox_to_anchor=(-0.15, -0.2), fontsize=8)
+    return fig
