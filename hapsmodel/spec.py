@@ -7,7 +7,9 @@ Relative paths in a spec file are relative to the file's own folder.
 Every value is checked before any work: :func:`load_spec` refuses a value of the wrong type
 naming the file, the key, what was expected and an example, and :meth:`BuildSpec.validate`
 checks the types, ranges and consistency of the whole spec, the ``[settings]`` by the rules the
-scenario file is written with (:mod:`hapsmodel.files.scenario_schema`).
+scenario file is written with (:mod:`hapsmodel.files.scenario_schema`). Reading the TOML text
+and the ``[settings]`` table is :mod:`hapsmodel.spec_file`'s; the ``meshes`` entries are
+:class:`~hapsmodel.cities.MeshEntry` values, read by :mod:`hapsmodel.cities.mesh_entries`.
 """
 
 from __future__ import annotations
@@ -15,12 +17,12 @@ from __future__ import annotations
 import json
 import math
 import numbers
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
 from hapsmodel.cities import CITY_FILE_FIELD, CityLoader, CityOptions, city_loaders, loader_for_file
+from hapsmodel.cities.mesh_entries import MeshEntry, check_mesh_entries, mesh_entries
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.hdf5 import FormatError
 from hapsmodel.files.scenario_schema import check_settings as check_settings_rules
@@ -28,12 +30,20 @@ from hapsmodel.files.scenario_schema import settings_from
 from hapsmodel.orbits import epoch_grid
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Settings
+from hapsmodel.spec_file import read_toml, settings_values, toml_text
 
 __all__ = ["BuildSpec", "load_spec"]
 
 _RECEIVER_SOURCES = ("grid", "osm", "sites")
-_PATH_FIELDS = ("buildings", "osm", "sites", "tle")
-_FILE_LABELS = {"buildings": "buildings", "osm": "OpenStreetMap", "sites": "sites", "tle": "TLE"}
+_PATH_FIELDS = ("buildings", "osm", "sites", "tle", "structures")
+_FILE_LABELS = {
+    "buildings": "buildings",
+    "osm": "OpenStreetMap",
+    "sites": "sites",
+    "tle": "TLE",
+    "structures": "structures",
+    "meshes": "mesh",
+}
 
 # spec-file section -> {key in the file: BuildSpec field}
 _SECTIONS: dict[str, dict[str, str]] = {
@@ -48,6 +58,8 @@ _SECTIONS: dict[str, dict[str, str]] = {
         "center": "center",
         "seed": "seed",
         "extent_m": "city_extent_m",
+        "structures": "structures",
+        "meshes": "meshes",
     },
     "receivers": {
         "source": "receivers",
@@ -80,9 +92,9 @@ _OPTIONS = {
     for name in (
         "name buildings height_field height_unit base_field base_unit osm synthetic center seed "
         "city_extent_m receivers grid_spacing_m receiver_extent_m antenna_height_m sites tle "
-        "nominal_gps start errors skyline_threshold_deg skyline_sub_azimuths"
+        "nominal_gps start errors skyline_threshold_deg skyline_sub_azimuths structures"
     ).split()
-} | {"n_worst": "--worst"}
+} | {"n_worst": "--worst", "meshes": "--mesh"}
 
 # TOML examples of the keys whose default is no example (none, or false)
 _EXAMPLES = {
@@ -98,6 +110,7 @@ _EXAMPLES = {
     "site_id_column": '"site_id"',
     "tle": '"gps-ops.txt"',
     "nominal_gps": "true",
+    "structures": '"bridges.geojson"',
 }
 
 _POSITIVE = ("city_extent_m", "grid_spacing_m", "street_spacing_m", "receiver_extent_m")
@@ -130,6 +143,8 @@ class BuildSpec:
     center: tuple[float, float] | None = None
     seed: int = 0
     city_extent_m: float | None = None
+    structures: str | None = None
+    meshes: tuple[MeshEntry, ...] = ()
     # receivers
     receivers: str = "grid"
     grid_spacing_m: float = 5.0
@@ -197,7 +212,7 @@ class BuildSpec:
             Naming the value, its key and option, and the fix.
         """
         for name in self.field_names():
-            if name != "settings":
+            if name not in ("settings", "meshes"):
                 _check_type(name, getattr(self, name), f"build value {name}")
         self._check_city()
         self._check_receivers()
@@ -216,6 +231,7 @@ class BuildSpec:
             _check_positive(name, getattr(self, name))
         if city_loader.check is not None:
             city_loader.check(self.city_source(), self.city_options())
+        check_mesh_entries(self.meshes, "build value meshes")
 
     def _check_receivers(self) -> None:
         if self.receivers not in _RECEIVER_SOURCES:
@@ -248,11 +264,15 @@ class BuildSpec:
         epoch_grid(self.start, self.step_s, self.epoch_count)  # raises on a bad start/step/count
 
     def input_files(self) -> dict[str, str]:
-        """The files the build reads, by field: the city file, the sites CSV, the TLE file."""
+        """The files the build reads, by field (``meshes[k]`` for the k-th mesh): the city file,
+        the structures and mesh files, the sites CSV, the TLE file."""
         files = {}
         key = self._city_key()
         if key in _PATH_FIELDS:
             files[key] = self.city_source()
+        if self.structures:
+            files["structures"] = self.structures
+        files |= {f"meshes[{k}]": entry.path for k, entry in enumerate(self.meshes)}
         if self.receivers == "sites" and self.sites:
             files["sites"] = self.sites
         if self.tle is not None and not self.nominal_gps:
@@ -267,7 +287,8 @@ class BuildSpec:
         DataFileError
             Naming the file where it is expected (resolved) and how to give another.
         """
-        for name, value in self.input_files().items():
+        for key, value in self.input_files().items():
+            name = key.partition("[")[0]
             path = Path(value).resolve()
             if not path.is_file():
                 state = "is a directory, not a file" if path.is_dir() else "does not exist"
@@ -327,22 +348,9 @@ def _is_kind(value: Any, kind: str) -> bool:
     return isinstance(value, str if kind == "str" else bool)
 
 
-def _toml(value: Any) -> str:
-    """``value`` written as in a TOML file."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml(item) for item in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
-    return str(value)
-
-
 def _example(name: str, key: str) -> str:
     default = BuildSpec.__dataclass_fields__[name].default
-    return f"{key} = {_EXAMPLES.get(name) or _toml(default)}"
+    return f"{key} = {_EXAMPLES.get(name) or toml_text(default)}"
 
 
 def _check_type(name: str, value: Any, where: str, key: str | None = None) -> None:
@@ -351,7 +359,7 @@ def _check_type(name: str, value: Any, where: str, key: str | None = None) -> No
     if (value is None and optional) or (value is not None and _is_kind(value, kind)):
         return
     raise InvalidInputError(
-        f"{where} = {_toml(value)} is not {_KIND_TEXT[kind]}; write e.g. "
+        f"{where} = {toml_text(value)} is not {_KIND_TEXT[kind]}; write e.g. "
         f"{_example(name, key or name)}"
     )
 
@@ -393,36 +401,14 @@ def _check_settings(settings: Settings, epoch_count: int) -> None:
         )
 
 
-def _settings_values(table: dict[str, Any], path: Path) -> Settings:
-    """``[settings]`` of a spec file as Settings, every key known and of the right type."""
-    valid = {f.name for f in fields(Settings)}
-    unknown = sorted(set(table) - valid)
-    if unknown:
-        raise InvalidInputError(
-            f"spec file {path}: unknown key(s) {', '.join(unknown)} in [settings]; valid "
-            f"keys are {', '.join(sorted(valid))}"
-        )
-    defaults = asdict(Settings())
-    for key, value in table.items():
-        try:
-            settings_from({**defaults, key: value})
-        except FormatError:
-            kind = "a whole number" if isinstance(defaults[key], int) else "a number"
-            raise InvalidInputError(
-                f"spec file {path}: [settings] {key} = {_toml(value)} is not {kind}; write "
-                f"e.g. {key} = {defaults[key]}"
-            ) from None
-    return settings_from({**defaults, **table})
-
-
 def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:
     if not isinstance(table, dict):
         raise InvalidInputError(
-            f"spec file {path}: {section} = {_toml(table)} must be a section; write "
+            f"spec file {path}: {section} = {toml_text(table)} must be a section; write "
             f"[{section}] on a line of its own, followed by its keys"
         )
     if section == "settings":
-        return {"settings": _settings_values(table, path)}
+        return {"settings": settings_values(table, path)}
     keys = _SECTIONS[section]
     unknown = sorted(set(table) - set(keys))
     if unknown:
@@ -432,7 +418,11 @@ def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:
         )
     values = {}
     for key, value in table.items():
-        _check_type(keys[key], value, f"spec file {path}: [{section}] {key}", key)
+        where = f"spec file {path}: [{section}] {key}"
+        if key == "meshes":
+            values["meshes"] = mesh_entries(value, where, path.parent)
+            continue
+        _check_type(keys[key], value, where, key)
         values[keys[key]] = value
     if "center" in values:
         values["center"] = tuple(float(x) for x in values["center"])
@@ -449,18 +439,6 @@ def _unknown_section(key: str, path: Path) -> InvalidInputError:
         f"spec file {path}: unknown section or key {key!r}{hint}; the top level holds name "
         f"and the sections {', '.join([*_SECTIONS, 'settings'])}"
     )
-
-
-def _read_toml(path: Path) -> dict[str, Any]:
-    if not path.is_file():
-        state = "is a directory" if path.is_dir() else "not found"
-        raise DataFileError(f"spec file {path} {state}; pass the path of a .toml spec file")
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"spec file {path} is not valid TOML ({exc}); fix its syntax") from None
-    except OSError as exc:
-        raise DataFileError(f"cannot read spec file {path} ({exc.strerror}); check it") from None
 
 
 def load_spec(path: str | Path, validate: bool = True) -> BuildSpec:
@@ -484,7 +462,7 @@ def load_spec(path: str | Path, validate: bool = True) -> BuildSpec:
     """
     path = Path(path)
     values: dict[str, Any] = {}
-    for key, table in _read_toml(path).items():
+    for key, table in read_toml(path).items():
         if key == "name":
             _check_type("name", table, f"spec file {path}: name")
             values["name"] = table

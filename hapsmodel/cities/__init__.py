@@ -7,7 +7,11 @@
 * :func:`load_osm` (:mod:`hapsmodel.cities.osm`) - an OpenStreetMap ``.osm`` / ``.osm.pbf``
   extract (buildings and highways);
 * :func:`synthetic_city` (:mod:`hapsmodel.cities.synthetic`) - a seeded downtown grid from a
-  :class:`SyntheticPreset`.
+  :class:`SyntheticPreset`;
+* :func:`load_structures` (:mod:`hapsmodel.cities.structure_sources`) - the city's
+  :class:`Structures` (viaducts, bridges, decks): 3D surfaces from a GeoJSON file
+  (:func:`load_structure_geojson`) and triangle-mesh files (:func:`load_mesh_file`, each a
+  :class:`MeshEntry`).
 
 Each loader module registers itself as a city source of the build spec when it is imported
 (:mod:`hapsmodel.cities.registry`); importing this package imports all of them, so
@@ -18,6 +22,8 @@ suffixes plus one import here.
 
 from hapsmodel.cities.core import City
 from hapsmodel.cities.geojson import load_geojson
+from hapsmodel.cities.mesh_entries import MeshEntry
+from hapsmodel.cities.mesh_files import load_mesh_file
 from hapsmodel.cities.osm import load_osm, parse_osm_height
 from hapsmodel.cities.registry import (
     CITY_FILE_FIELD,
@@ -26,6 +32,9 @@ from hapsmodel.cities.registry import (
     city_loaders,
     loader_for_file,
 )
+from hapsmodel.cities.structure_geojson import load_structure_geojson
+from hapsmodel.cities.structure_sources import load_structures
+from hapsmodel.cities.structures import Structures
 from hapsmodel.cities.synthetic import (
     SYNTHETIC_PRESETS,
     SyntheticPreset,
@@ -39,10 +48,15 @@ __all__ = [
     "City",
     "CityLoader",
     "CityOptions",
+    "MeshEntry",
+    "Structures",
     "SyntheticPreset",
     "city_loaders",
     "load_geojson",
+    "load_mesh_file",
     "load_osm",
+    "load_structure_geojson",
+    "load_structures",
     "loader_for_file",
     "parse_osm_height",
     "synthetic_city",

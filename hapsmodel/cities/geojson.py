@@ -32,7 +32,7 @@ from hapsmodel.cities.frame import (
 from hapsmodel.cities.registry import CityLoader, CityOptions, register_city_loader
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 
-__all__ = ["load_geojson"]
+__all__ = ["load_geojson", "read_features"]
 
 _UNIT_TO_M = {"m": 1.0, "ft": 0.3048}
 _SENTINEL = -9999.0  # the "unknown height" value of NYC and PLATEAU exports
@@ -55,7 +55,27 @@ def _unit_scale(unit: str, what: str) -> float:
     return _UNIT_TO_M[unit]
 
 
-def _read_json(path: Path) -> Any:
+def read_features(path: Path, layer: str, kinds: str) -> list[Any]:
+    """The features of the GeoJSON FeatureCollection in ``path``.
+
+    Parameters
+    ----------
+    path : Path
+    layer : str
+        What the file holds (``"buildings"``, ``"structures"``), for the messages.
+    kinds : str
+        The geometry types the reader accepts (``"Polygon/MultiPolygon"``), for the messages.
+
+    Raises
+    ------
+    DataFileError
+        If the file is missing, not UTF-8, empty, not JSON, not a FeatureCollection, or has no
+        features.
+    """
+    return _feature_list(_read_json(path, layer), path, layer, kinds)
+
+
+def _read_json(path: Path, layer: str) -> Any:
     if not path.exists():
         raise DataFileError(f"GeoJSON file {path} does not exist; check the path")
     if not path.is_file():
@@ -65,7 +85,7 @@ def _read_json(path: Path) -> Any:
     except UnicodeDecodeError as exc:
         raise DataFileError(f"{path} is not UTF-8 text ({exc}); save it as UTF-8") from None
     if not text.strip():
-        raise DataFileError(f"GeoJSON file {path} is empty; re-export the buildings layer")
+        raise DataFileError(f"GeoJSON file {path} is empty; re-export the {layer} layer")
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -75,18 +95,17 @@ def _read_json(path: Path) -> Any:
         ) from None
 
 
-def _feature_list(data: Any, path: Path) -> list[Any]:
+def _feature_list(data: Any, path: Path, layer: str, kinds: str) -> list[Any]:
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         found = data.get("type") if isinstance(data, dict) else type(data).__name__
         raise DataFileError(
             f"{path} is not a GeoJSON FeatureCollection (top-level type {found!r}); export "
-            "the buildings as a FeatureCollection of Polygon/MultiPolygon features"
+            f"the {layer} as a FeatureCollection of {kinds} features"
         )
     features = data.get("features")
     if not isinstance(features, list) or not features:
         raise DataFileError(
-            f"{path} is a FeatureCollection with no features; export a "
-            "layer that contains buildings"
+            f"{path} is a FeatureCollection with no features; export a layer that contains {layer}"
         )
     return features
 
@@ -242,7 +261,7 @@ def load_geojson(
     path = Path(path)
     height_scale = _unit_scale(height_unit, "height_unit")
     base_scale = _unit_scale(base_unit or height_unit, "base_unit")
-    features = _feature_list(_read_json(path), path)
+    features = read_features(path, "buildings", "Polygon/MultiPolygon")
     _check_field_present(features, height_field, "height_field", path)
     if base_field is not None:
         _check_field_present(features, base_field, "base_field", path)

@@ -10,7 +10,7 @@ import click
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from hapsmodel.build import build_scenario
-from hapsmodel.cities import city_loaders
+from hapsmodel.cities import MeshEntry, city_loaders
 from hapsmodel.cli.common import (
     check_not_input,
     check_output,
@@ -67,6 +67,21 @@ _BUILD_OPTIONS = [
     click.option("--seed", type=int, help="Seed of the synthetic city."),
     click.option("--city-extent-m", type=float, help="Side of a synthetic city (m)."),
     click.option(
+        "--structures",
+        type=click.Path(dir_okay=False),
+        help="GeoJSON of 3D surfaces (viaducts, bridges, decks) in lon/lat with z in the "
+        "buildings' vertical datum.",
+    ),
+    click.option(
+        "--mesh",
+        "meshes",
+        multiple=True,
+        type=click.Path(dir_okay=False),
+        help="Triangle mesh (OBJ, PLY, STL, glTF/GLB, OFF) in ENU metres of the city frame, "
+        "z up; repeatable. A geo-referenced origin, y-up axis, scale or split per part: in "
+        "the spec file's [city] meshes.",
+    ),
+    click.option(
         "--receivers",
         type=click.Choice(["grid", "osm", "sites"]),
         help="Street receivers: open-space grid, OSM street nodes, or a sites CSV.",
@@ -112,17 +127,19 @@ def _spec_from(spec_file: str | None, options: dict[str, Any]) -> BuildSpec:
     """The spec file's values (or the defaults), overridden by the options that were given,
     validated as a whole."""
     spec = load_spec(spec_file, validate=False) if spec_file else BuildSpec()
-    given = {k: v for k, v in options.items() if v is not None}
+    given = {k: v for k, v in options.items() if v is not None and v != ()}
     settings = {k: given.pop(k) for k in _SETTINGS_OPTIONS if k in given}
     if settings:
         given["settings"] = replace(spec.settings, **settings)
-    for name in ("buildings", "osm", "sites", "tle"):
+    for name in ("buildings", "osm", "sites", "tle", "structures"):
         if name in given:
             given[name] = str(Path(given[name]).resolve())
+    if "meshes" in given:
+        given["meshes"] = tuple(MeshEntry(str(Path(path).resolve())) for path in given["meshes"])
     reset: dict[str, Any] = {}
     city_fields = {loader.spec_field for loader in city_loaders()}
-    if city_fields & set(given):  # a city source on the command line replaces the spec's
-        reset.update(dict.fromkeys(city_fields))
+    if city_fields & set(given):  # a city source on the command line replaces the spec's city
+        reset.update(dict.fromkeys(city_fields), structures=None, meshes=())
     if {"tle", "nominal_gps"} & set(given):  # an orbit source on the command line
         reset.update(tle=None, nominal_gps=False)
     return replace(spec, **{**reset, **given}).validate()
@@ -133,7 +150,8 @@ def _check_files(
 ) -> None:
     """Before any work: neither the output nor the mask checkpoint is an input, the output may
     be (over)written, the inputs exist."""
-    inputs = (spec_file, spec.buildings, spec.osm, spec.sites, spec.tle)
+    meshes = tuple(entry.path for entry in spec.meshes)
+    inputs = (spec_file, spec.buildings, spec.osm, spec.sites, spec.tle, spec.structures, *meshes)
     check_output(output, inputs, overwrite)
     check_not_input(checkpoint, inputs, role="mask checkpoint")
     spec.check_files()
@@ -217,6 +235,10 @@ def build(
     **options: object,
 ) -> None:
     """Build a scenario file from a TOML SPEC_FILE and/or options (options win).
+
+    --structures and --mesh add overhead structures to the city; --mesh replaces the spec
+    file's meshes, and a city source option (--buildings, --osm, --synthetic) replaces the
+    spec file's city with its structures and meshes.
 
     --workers / --scheduler spread the skyline-mask ray tracing over a Dask cluster; the file
     is the same as without them.
