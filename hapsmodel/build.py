@@ -8,6 +8,7 @@ checkpoint its masks so an interrupted build resumes where it stopped.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import tempfile
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 
 from hapsmodel import geodesy, orbits, receivers, visibility
 from hapsmodel._version import __version__
-from hapsmodel.cities import City
+from hapsmodel.cities import City, load_structures
 from hapsmodel.exceptions import DataFileError, GeometryError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.files.hdf5 import remove_stale_temp_files
@@ -42,8 +43,11 @@ _MASK_CHUNK = 500
 
 
 def _load_city(spec: BuildSpec) -> City:
-    """The city of the spec, read by the registered loader of its city source."""
-    return spec.city_loader().load(spec.city_source(), spec.city_options())
+    """The city of the spec, read by the registered loader of its city source, with the
+    spec's structures (``structures`` GeoJSON, ``meshes`` files) in its frame."""
+    city = spec.city_loader().load(spec.city_source(), spec.city_options())
+    structures = load_structures(spec.city_options(), city.origin_lla)
+    return dataclasses.replace(city, structures=structures) if structures.n_triangles else city
 
 
 def _receiver_bounds(spec: BuildSpec, city: City) -> tuple[float, ...] | None:

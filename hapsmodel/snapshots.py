@@ -14,7 +14,12 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.ranging import InformationWeights
 from hapsmodel.sources import source_geometry
 
-__all__ = ["satellite_fim", "satellite_only_peb_per_epoch", "select_worst_epochs"]
+__all__ = [
+    "satellite_fim",
+    "satellite_only_peb_per_epoch",
+    "satellite_only_peb_per_receiver",
+    "select_worst_epochs",
+]
 
 _EPOCH_CHUNK = 8
 
@@ -44,11 +49,17 @@ def satellite_fim(
     return peb.SatelliteFim(np.concatenate(chunks, axis=1))
 
 
-def satellite_only_peb_per_epoch(sat_fim: peb.SatelliteFim) -> NDArray[np.float64]:
-    """Average PEB over receivers at every epoch with satellites alone, shape (T,)."""
+def satellite_only_peb_per_receiver(sat_fim: peb.SatelliteFim) -> NDArray[np.float64]:
+    """Each receiver's PEB at every epoch with satellites alone, shape (T, R), metres
+    (+inf where fewer than four independent satellites are available)."""
     no_haps = np.zeros((1, 0, sat_fim.n_receivers, 3)), np.zeros((1, 0, sat_fim.n_receivers))
     _, each = peb.population_peb(sat_fim, *no_haps, per_receiver=True)
-    return each[0].mean(axis=1)
+    return each[0]
+
+
+def satellite_only_peb_per_epoch(sat_fim: peb.SatelliteFim) -> NDArray[np.float64]:
+    """Average PEB over receivers at every epoch with satellites alone, shape (T,)."""
+    return satellite_only_peb_per_receiver(sat_fim).mean(axis=1)
 
 
 def select_worst_epochs(sat_only_peb_m: ArrayLike, count: int) -> NDArray[np.int64]:

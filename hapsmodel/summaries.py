@@ -107,9 +107,9 @@ def _structure_line(s: dict[str, int]) -> list[str]:
     if not s["count"]:
         return []
     return [
-        f"structures    {s['count']} ({s['triangles']} triangles): "
-        f"{s['receivers_with_structures_in_sky']} receivers have one in their sky (it sets "
-        f"the mask in some bin), {s['receivers_under_structures']} stand under one, "
+        f"structures    {s['count']} ({s['triangles']} triangles); receivers: "
+        f"{s['receivers_with_structures_in_sky']} with one in their sky (setting the mask in "
+        f"some bin), {s['receivers_under_structures']} under one (no open sky), "
         f"{s['receivers_dropped_inside_structures']} dropped inside one"
     ]
 
