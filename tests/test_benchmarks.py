@@ -20,6 +20,8 @@ SMOKE = [
     ("bench_peb", ["--repeats", "3"], r"\d+(\.\d+)?x"),
     ("bench_evaluate", ["--repeats", "3", "--reference", "1"], r"evaluations"),
     ("bench_skyline", ["--spacing-m", "60", "--raster-receivers", "2"], r"rays/s|x"),
+    ("bench_skyline", ["--city", "shibuya", "--spacing-m", "40", "--raster-receivers", "2"],
+     r"with / without bridges, time per receiver\):\s+\d+\.\d+x"),
     ("bench_solve", ["--generations", "3", "--pop-size", "8"], r"selection|variation"),
     ("bench_sorting", ["--size", "200", "--repeats", "3"], r"\d+(\.\d+)?x"),
     ("bench_large_population", ["--pop-size", "40", "--evaluations", "400", "--repeats", "1"],
@@ -32,7 +34,9 @@ SMOKE = [
 
 
 @pytest.mark.bench
-@pytest.mark.parametrize(("script", "args", "figure"), SMOKE, ids=[s[0] for s in SMOKE])
+@pytest.mark.parametrize(
+    ("script", "args", "figure"), SMOKE, ids=[" ".join([s[0], *s[1][:2]]) for s in SMOKE]
+)
 def test_benchmark_script_runs_and_prints_its_figures(
     script: str, args: list[str], figure: str, shared_data: Path
 ) -> None:
