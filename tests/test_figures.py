@@ -8,10 +8,12 @@ import base64
 from pathlib import Path
 
 import numpy as np
+import pytest
 from matplotlib.figure import Figure
 
 from hapsmodel import figures
 from hapsmodel.day import day_statistics
+from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.figures.sky import overlaps
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.reporting.html import report_html
@@ -134,3 +136,19 @@ def test_scenario_figures_draw_the_problems_numbers(demo) -> None:
     assert np.allclose(marked, sat_day[problem.snapshot_indices])
     city = figures.city_map(demo).axes[0]
     assert [len(c.get_offsets()) for c in city.collections[1:3]] == [2397 - 414, 414]
+
+
+def test_skyline_skyplots_draw_one_curve_per_variant_and_site() -> None:
+    flat = np.zeros(360)
+    raised = flat.copy()
+    raised[80:120] = 40.0
+    fig = figures.skyline_skyplots(
+        {"A": {"buildings": flat, "with bridges": raised}, "B": {"buildings": raised}}
+    )
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    curve = fig.axes[0].lines[-1]
+    np.testing.assert_allclose(curve.get_ydata()[:-1], 90.0 - raised)  # radius = 90 - el
+    assert curve.get_ydata()[-1] == curve.get_ydata()[0]  # the curve closes at north
+    assert [line.get_label() for line in fig.axes[0].lines] == ["buildings", "with bridges"]
+    with pytest.raises(InvalidInputError, match="at least one receiver"):
+        figures.skyline_skyplots({})
