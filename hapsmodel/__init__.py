@@ -30,6 +30,7 @@ from hapsmodel.exceptions import (  # noqa: E402
 from hapsmodel.grid import CandidateGrid  # noqa: E402
 from hapsmodel.problem import Elite, Evaluation, PlacementProblem, Population  # noqa: E402
 from hapsmodel.result import Configuration, Result, ResultFile, read_results  # noqa: E402
+from hapsmodel.robust_objective import Drift, ObjectiveSpec  # noqa: E402
 from hapsmodel.scenario import Scenario, Settings  # noqa: E402
 from hapsmodel.solvers import available_solvers, run, solve  # noqa: E402
 
@@ -39,12 +40,14 @@ __all__ = [
     "DataFileError",
     "DayComparison",
     "DayStatistics",
+    "Drift",
     "Elite",
     "ErrorModelError",
     "Evaluation",
     "GeometryError",
     "HapsmodelError",
     "InvalidInputError",
+    "ObjectiveSpec",
     "PlacementProblem",
     "Population",
     "Result",

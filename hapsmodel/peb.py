@@ -43,6 +43,7 @@ __all__ = [
     "population_gdop",
     "population_peb",
     "population_reference",
+    "schur_parts",
 ]
 
 FIM_TERMS = ("a00", "a01", "a02", "a11", "a12", "a22", "b0", "b1", "b2", "c")
@@ -241,6 +242,17 @@ def _regular(c: float, trace_m: float, trace_adj: float, det: float) -> bool:
         & (trace_adj > RCOND * trace_m * trace_m)
         & (det > RCOND * trace_m * trace_adj)
     )
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
+def schur_parts(t: tuple) -> tuple:
+    """``(regular, trace(adj M), k00, k11, k22, k01, k02, k12, det M)`` of the FIM with the 10
+    terms ``t``: the condition test and the adjugate of ``M = c A - b b^T`` (its upper
+    triangle), from which ``P = c adj(M) / det(M)`` is the position block of the inverse."""
+    trace_m, k00, k11, k22, k01, k02, k12, det = _schur(t)
+    trace_adj = k00 + k11 + k22
+    regular = _regular(t[9], trace_m, trace_adj, det)
+    return regular, trace_adj, k00, k11, k22, k01, k02, k12, det
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH)

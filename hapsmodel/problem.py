@@ -34,6 +34,7 @@ from hapsmodel.projection import project_configuration
 from hapsmodel.ranging import ErrorPreset, preset
 from hapsmodel.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.region import Region
+from hapsmodel.robust_objective import ObjectiveSpec, objective_values
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
 from hapsmodel.validation import one_of
@@ -64,6 +65,11 @@ class PlacementProblem:
     threshold_m : float, optional
         PEB threshold tau of the elite rule (default the scenario's, 18 m); a positive
         number of metres.
+    objective : ObjectiveSpec, optional
+        What the solvers minimize (:mod:`hapsmodel.robust_objective`): by default the
+        method's average 3D PEB over the ROI and the snapshots; otherwise a horizontal or
+        vertical bound, a percentile over the snapshots, an N-1 outage rule and/or a drift
+        model. :meth:`avg_peb` stays the method's average PEB whatever it is.
     haps_availability : "center" or "receiver"
         When a HAPS counts at a receiver. ``"center"`` (the default, the method's): a HAPS
         that meets the elevation mask seen from the region center - the built-in constraint
@@ -79,6 +85,7 @@ class PlacementProblem:
     snapshots: str | Sequence[int] = "worst"
     threshold_m: float | None = None
     haps_availability: str = "center"
+    objective: ObjectiveSpec = field(default_factory=ObjectiveSpec)
     constraints: ConstraintSet = field(init=False)
     _shards: ReceiverShards | None = field(default=None, init=False, repr=False)
 
@@ -96,6 +103,10 @@ class PlacementProblem:
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
         one_of("haps_availability", self.haps_availability, HAPS_AVAILABILITY)
+        if not isinstance(self.objective, ObjectiveSpec):
+            raise InvalidInputError(
+                f"objective must be a hapsmodel.ObjectiveSpec, got {self.objective!r}"
+            )
         self.constraints = ConstraintSet(self.region)
 
     # ------------------------------------------------------------------ data views
@@ -282,6 +293,29 @@ class PlacementProblem:
         """Average 3D PEB (metres) of each configuration over ROI receivers and snapshots."""
         return self._avg_peb(self.as_population(population, allow_empty=True), per_receiver)
 
+    def objective_value(
+        self, population: Population | Sequence[ArrayLike] | ArrayLike
+    ) -> NDArray[np.float64]:
+        """The problem's objective (metres) of each configuration: :meth:`avg_peb` for the
+        method's, else as :attr:`objective` composes it."""
+        return self._objective(self.as_population(population, allow_empty=True))
+
+    def _objective(self, pop: Population) -> NDArray[np.float64]:
+        if self.objective.is_method:
+            return self._avg_peb(pop)
+        return objective_values(self, pop.positions_ecef_m, pop.counts)
+
+    def outage_peb(self, configuration: ArrayLike) -> dict[str, float]:
+        """The method's average PEB with one HAPS removed: its worst and mean over the HAPS."""
+        pop = self.as_population([configuration], allow_empty=True)
+        pos, counts = pop.positions_ecef_m, pop.counts
+        return {
+            rule.removeprefix("n-1-"): float(
+                objective_values(self, pos, counts, ObjectiveSpec(outage=rule))[0]
+            )
+            for rule in ("n-1-worst", "n-1-mean")
+        }
+
     def distribute(
         self, executor: Executor | None, shard_receivers: int = DEFAULT_SHARD_RECEIVERS
     ) -> None:
@@ -351,7 +385,7 @@ class PlacementProblem:
         # is ConstraintSet.total_violation / is_feasible without evaluating everything again
         total = np.sum(list(violations.values()), axis=0)
         return Evaluation(
-            avg_peb_m=self._avg_peb(pop),
+            avg_peb_m=self._objective(pop),
             n_haps=pop.counts.copy(),
             violations=violations,
             total_violation=total,
