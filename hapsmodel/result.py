@@ -38,6 +38,7 @@ from hapsmodel.files.result_file import (
 from hapsmodel.problem import Elite, PlacementProblem
 from hapsmodel.ranging import ErrorPreset
 from hapsmodel.result_table import result_dataframe
+from hapsmodel.robust_objective import ObjectiveSpec
 from hapsmodel.validation import one_of
 
 __all__ = [
@@ -320,6 +321,7 @@ def problem_settings(problem: PlacementProblem) -> dict[str, Any]:
         "snapshots": [int(i) for i in problem.snapshot_indices],
         "haps_availability": problem.haps_availability,
         "snapshots_reselected": bool(problem.snapshots_reselected),
+        "objective": problem.objective.to_dict(),
     }
 
 
@@ -334,6 +336,8 @@ def problem_from_settings(scenario: Any, settings: dict[str, Any]) -> PlacementP
             threshold_m=float(settings["threshold_m"]),
             # files written before the setting existed were made under the per-receiver rule
             haps_availability=str(settings.get("haps_availability", "receiver")),
+            # files written before objectives existed were made for the method's
+            objective=ObjectiveSpec.from_dict(settings.get("objective") or {}),
         )
     except (KeyError, TypeError, ValueError, ErrorModelError, InvalidInputError) as err:
         raise DataFileError(f"the recorded problem settings are unusable ({err})") from None

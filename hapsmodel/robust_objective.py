@@ -34,7 +34,10 @@ from hapsmodel.validation import one_of, real_number, whole_number
 if TYPE_CHECKING:  # pragma: no cover
     from hapsmodel.problem import PlacementProblem
 
-__all__ = ["OUTAGES", "Drift", "ObjectiveSpec", "objective_values"]
+__all__ = ["OUTAGES", "Drift", "ObjectiveSpec", "objective_values", "robustness"]
+
+_METRIC_WORDS = {"3d": "3d", "peb": "3d", "horizontal": "horizontal", "hpeb": "horizontal",
+                 "vertical": "vertical", "vpeb": "vertical"}  # fmt: skip
 
 OUTAGES = ("none", "n-1-worst", "n-1-mean")
 """Outage rules: none, the worst or the mean over the configurations missing one HAPS."""
@@ -151,10 +154,43 @@ class ObjectiveSpec:
             )
         return value
 
+    def describe(self) -> str:
+        """The objective in words: the method's, or its metric, epoch statistic, outage, drift."""
+        if self.is_method:
+            return "the method's (average 3D PEB)"
+        words = [{"3d": "3D PEB", "horizontal": "HPEB", "vertical": "VPEB"}[self.metric]]
+        words.append(f"{self.epochs} over snapshots")
+        if self.outage != "none":
+            words.append(self.outage)
+        if self.drift is not None:
+            d = self.drift
+            words.append(f"drift {d.radius_m:g} m / +-{d.vertical_m:g} m ({d.statistic}, {d.rule})")
+        return ", ".join(words)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain values, for result files and JSON."""
         drift = None if self.drift is None else dict(self.drift.__dict__)
         return {"metric": self.metric, "epochs": self.epochs, "outage": self.outage, "drift": drift}
+
+    @classmethod
+    def parse(cls, text: str) -> ObjectiveSpec:
+        """The spec of a command-line text: comma-separated words, any order.
+
+        ``peb`` / ``3d``, ``hpeb`` / ``horizontal``, ``vpeb`` / ``vertical`` (the metric);
+        ``mean`` or ``pNN`` (over the snapshots); ``n-1-worst`` or ``n-1-mean``;
+        ``drift=RADIUS_M[:VERTICAL_M[:expected|worst]]``. E.g. ``hpeb,p95,n-1-worst`` or
+        ``peb,drift=2000:500:worst``. An empty text is the method's objective.
+        """
+        values: dict[str, Any] = {}
+        for word in (w.strip().lower() for w in text.split(",") if w.strip()):
+            key, value = _word(word)
+            if key in values:
+                raise InvalidInputError(
+                    f"objective {text!r} gives the {key} twice; give one metric, one epoch "
+                    "statistic, one outage rule and one drift at most"
+                )
+            values[key] = value
+        return cls(**values)
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ObjectiveSpec:
@@ -166,6 +202,33 @@ class ObjectiveSpec:
             values.get("outage", "none"),
             None if drift is None else Drift(**drift),
         )
+
+
+def _word(word: str) -> tuple[str, Any]:
+    """The ObjectiveSpec field and value of one word of :meth:`ObjectiveSpec.parse`."""
+    if word in _METRIC_WORDS:
+        return "metric", _METRIC_WORDS[word]
+    if word == "mean" or (word.startswith("p") and word[1:].replace(".", "", 1).isdigit()):
+        return "epochs", word
+    if word in OUTAGES:
+        return "outage", word
+    if word.startswith("drift="):
+        parts = word.removeprefix("drift=").split(":")
+        try:
+            sizes = [float(x) for x in parts[:2]]
+        except ValueError:
+            sizes = []
+        if not 1 <= len(parts) <= 3 or len(sizes) != min(len(parts), 2):
+            raise InvalidInputError(
+                f"objective word {word!r} is not drift=RADIUS_M[:VERTICAL_M[:expected|worst]], "
+                "e.g. drift=2000:500:worst"
+            )
+        statistic = parts[2] if len(parts) == 3 else "expected"
+        return "drift", Drift(*sizes, statistic=statistic)
+    raise InvalidInputError(
+        f"unknown objective word {word!r}; use peb|hpeb|vpeb, mean|pNN, n-1-worst|n-1-mean "
+        "and drift=RADIUS_M[:VERTICAL_M[:expected|worst]], comma-separated (e.g. hpeb,p95)"
+    )
 
 
 def _epoch_values(
@@ -247,3 +310,44 @@ def objective_values(
         mine = values[owner == p]
         out[p] = mine.max() if spec.outage == "n-1-worst" else mine.mean()
     return out
+
+
+def robustness(
+    problem: PlacementProblem, configuration: NDArray, drift: Drift | None = None
+) -> dict[str, Any]:
+    """What a planner asks of one configuration beyond its average 3D PEB.
+
+    The average horizontal and vertical bounds, the N-1 average PEB (worst and mean over the
+    HAPS removed; none for the satellites alone), the value of the problem's own objective,
+    and with ``drift`` the expected and worst average PEB under it, all in metres over the
+    problem's snapshots.
+    """
+    pop = problem.as_population([configuration], allow_empty=True)
+    pos, counts = pop.positions_ecef_m, pop.counts
+
+    def value(spec: ObjectiveSpec) -> float:
+        return float(objective_values(problem, pos, counts, spec)[0])
+
+    report: dict[str, Any] = {
+        "hpeb_m": value(ObjectiveSpec(metric="horizontal")),
+        "vpeb_m": value(ObjectiveSpec(metric="vertical")),
+        "objective": problem.objective.to_dict(),
+        "objective_m": value(problem.objective),
+        "n_minus_1": None,
+        "drift": None,
+    }
+    if counts[0] > 0:
+        report["n_minus_1"] = {
+            "worst_m": value(ObjectiveSpec(outage="n-1-worst")),
+            "mean_m": value(ObjectiveSpec(outage="n-1-mean")),
+        }
+    if drift is not None:
+        report["drift"] = dict(drift.__dict__) | {
+            "expected_m": value(ObjectiveSpec(drift=_with(drift, "expected"))),
+            "worst_m": value(ObjectiveSpec(drift=_with(drift, "worst"))),
+        }
+    return report
+
+
+def _with(drift: Drift, statistic: str) -> Drift:
+    return Drift(**(dict(drift.__dict__) | {"statistic": statistic}))

@@ -16,6 +16,7 @@ from hapsmodel.day import day_comparison
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.result import Result, ResultFile
+from hapsmodel.robust_objective import Drift, ObjectiveSpec, robustness
 from hapsmodel.scenario import Scenario
 
 __all__ = [
@@ -152,6 +153,8 @@ def evaluation_report(
     haps: list[tuple[float, float, float]],
     errors: str | None,
     haps_availability: str = "center",
+    objective: ObjectiveSpec | None = None,
+    drift: Drift | None = None,
 ) -> dict[str, Any]:
     """What ``hapsmodel evaluate`` reports, as plain JSON-able values.
 
@@ -164,8 +167,17 @@ def evaluation_report(
         Error-model preset (default the scenario's).
     haps_availability : str
         ``"center"`` or ``"receiver"`` (see :class:`~hapsmodel.problem.PlacementProblem`).
+    objective : ObjectiveSpec, optional
+        Also report this objective's value (default the method's).
+    drift : Drift, optional
+        Also report the expected and worst average PEB under this drift.
     """
-    problem = PlacementProblem(scenario, errors=errors, haps_availability=haps_availability)
+    problem = PlacementProblem(
+        scenario,
+        errors=errors,
+        haps_availability=haps_availability,
+        objective=objective or ObjectiveSpec(),
+    )
     if not np.all(np.isfinite(np.asarray(haps, float))):
         raise InvalidInputError(
             "every HAPS needs finite AZ_DEG,EL_DEG,ALT_M numbers, e.g. 120,45,20000"
@@ -193,7 +205,40 @@ def evaluation_report(
         "errors": problem.errors.name,
         "snapshots": [int(i) for i in problem.snapshot_indices],
         "hint": _altitude_hint(haps, violations),
+        "beyond": robustness(problem, config, drift),
     }
+
+
+def _beyond_lines(b: dict[str, Any]) -> list[str]:
+    """HPEB/VPEB, one HAPS down, drift and the chosen objective, as report lines."""
+    lines = [f"HPEB / VPEB    {b['hpeb_m']:.3f} m / {b['vpeb_m']:.3f} m (averages)"]
+    if b["n_minus_1"] is not None:
+        n1 = b["n_minus_1"]
+        lines.append(
+            f"one HAPS down  worst {n1['worst_m']:.3f} m, mean {n1['mean_m']:.3f} m (average PEB)"
+        )
+    if b["drift"] is not None:
+        d = b["drift"]
+        lines.append(
+            f"drift          {d['radius_m']:g} m, +-{d['vertical_m']:g} m: expected "
+            f"{d['expected_m']:.3f} m, worst {d['worst_m']:.3f} m (average PEB, {d['rule']})"
+        )
+    spec = ObjectiveSpec.from_dict(b["objective"])
+    if not spec.is_method:
+        lines.append(f"objective      {spec.describe()}: {b['objective_m']:.3f} m")
+    return lines
+
+
+def elite_robustness_lines(problem: PlacementProblem, run: ResultFile) -> list[str]:
+    """For every solver's elite: HPEB/VPEB and the average PEB with one HAPS down."""
+    lines = []
+    for name, result in run.results.items():
+        if result.elite is None:
+            continue
+        config = result.configuration(result.elite.index).ecef_m
+        lines.append(f"elite {name}, beyond the method:")
+        lines += [f"  {line}" for line in _beyond_lines(robustness(problem, config))]
+    return lines
 
 
 def _altitude_hint(haps: list[tuple[float, float, float]], violations: dict[str, float]) -> str:
@@ -229,6 +274,7 @@ def format_evaluation(r: dict[str, Any]) -> str:
         f"reduction      mean {red['mean_m']:.1f} %, STD {red['std_m']:.1f} %, RMS "
         f"{red['rms_m']:.1f} %",
     ]
+    lines += _beyond_lines(r["beyond"])
     if r["hint"]:
         lines.append(f"hint           {r['hint']}")
     broken = {k: v for k, v in r["violations"].items() if v > 0.0}
@@ -301,6 +347,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
             "snapshots": len(problem["snapshots"]),
             "haps_availability": problem.get("haps_availability", "receiver"),
             "snapshots_reselected": bool(problem.get("snapshots_reselected", False)),
+            "objective": ObjectiveSpec.from_dict(problem.get("objective") or {}).describe(),
         },
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
@@ -321,6 +368,11 @@ def _table_rows(s: dict[str, Any]) -> list[int]:
     return [i for i in range(n_max) if any(column[i] is not None for column in best)]
 
 
+def _value_name(problem: dict[str, Any], method_name: str) -> str:
+    """What the run's values are: the average PEB (``method_name``), or the objective."""
+    return method_name if problem["objective"].startswith("the method's") else "objective"
+
+
 def format_result_summary(s: dict[str, Any]) -> str:
     """The text ``hapsmodel info`` and ``hapsmodel solve`` print for a :func:`result_summary`."""
     p, names, tau = s["problem"], s["solvers"], s["problem"]["threshold_m"]
@@ -333,6 +385,7 @@ def format_result_summary(s: dict[str, Any]) -> str:
         f"{p['snapshots']} snapshots"
         f"{' (worst re-selected under these errors)' if p['snapshots_reselected'] else ''}, "
         f"HAPS available by the {p['haps_availability']} rule",
+        f"objective     {p['objective']}",
         f"run           seed {s['seed']}, population {s['pop_size'] or '-'}, checkpoint every "
         f"{s['checkpoint_every']} steps",
     ]
@@ -348,7 +401,8 @@ def format_result_summary(s: dict[str, Any]) -> str:
         )
     lines += [
         "",
-        f"best average PEB (m) per HAPS count on each Pareto front (* = <= tau {tau:g} m)",
+        f"best {_value_name(p, 'average PEB')} (m) per HAPS count on each Pareto front (* = <= "
+        f"tau {tau:g} m)",
     ]
     lines.append("HAPS" + "".join(f"{name:>{width}}" for name in names))
     for i in _table_rows(s):
@@ -370,7 +424,8 @@ def format_result_summary(s: dict[str, Any]) -> str:
         else:
             broken = ", ".join(f"{k} by {v:.6g}" for k, v in e["violated"].items())
             verdict = f"NO FEASIBLE configuration found (violates {broken}), lowest PEB shown"
-        lines.append(f"elite {name}: {e['count']} HAPS, avg PEB {e['avg_peb_m']:.3f} m, {verdict}")
+        value = f"{_value_name(p, 'avg PEB')} {e['avg_peb_m']:.3f} m"
+        lines.append(f"elite {name}: {e['count']} HAPS, {value}, {verdict}")
         lines += [
             f"  HAPS {k + 1}: az {h['az_deg']:7.2f} deg, el {h['el_deg']:6.2f} deg, alt "
             f"{h['alt_m']:8.1f} m"

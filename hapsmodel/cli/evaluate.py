@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from hapsmodel.cli.common import echo_summary
+from hapsmodel.robust_objective import Drift, ObjectiveSpec
 from hapsmodel.scenario import Scenario
 from hapsmodel.summaries import evaluation_report, format_evaluation
 
@@ -46,18 +47,44 @@ def _parse_haps(
     help="A HAPS counts at every ROI receiver once it meets the mask at the center, or only "
     "above the mask at each receiver.",
 )
+@click.option(
+    "--objective",
+    metavar="WORDS",
+    help="Also report this objective (words as for `hapsmodel solve --objective`).",
+)
+@click.option(
+    "--drift-m",
+    type=float,
+    metavar="RADIUS_M",
+    help="Also report the expected and worst average PEB when every HAPS drifts within a "
+    "horizontal disk of this radius (docs/beyond.md).",
+)
+@click.option(
+    "--drift-vertical-m",
+    type=float,
+    default=0.0,
+    show_default=True,
+    metavar="M",
+    help="Half-width of the vertical band of the drift.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def evaluate(
     scenario_file: str,
     haps: list[tuple[float, float, float]],
     errors: str | None,
     haps_availability: str,
+    objective: str | None,
+    drift_m: float | None,
+    drift_vertical_m: float,
     as_json: bool,
 ) -> None:
-    """Average PEB, day statistics, GDOP and constraint check of a HAPS configuration.
+    """Average PEB, day statistics, GDOP and constraint check of a HAPS configuration, with
+    its horizontal/vertical bounds and the average PEB with one HAPS down.
 
     Without --haps it reports the satellites alone.
     """
+    spec = ObjectiveSpec.parse(objective or "")
+    drift = None if drift_m is None else Drift(drift_m, drift_vertical_m)
     scenario = Scenario.load(Path(scenario_file))
-    report = evaluation_report(scenario, haps, errors, haps_availability)
+    report = evaluation_report(scenario, haps, errors, haps_availability, spec, drift)
     echo_summary(report, as_json, format_evaluation)

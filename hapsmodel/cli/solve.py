@@ -37,10 +37,11 @@ from hapsmodel.files.lock import exclusive_locks
 from hapsmodel.problem import PlacementProblem
 from hapsmodel.ranging import preset
 from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
+from hapsmodel.robust_objective import ObjectiveSpec
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run, solver_info
 from hapsmodel.solvers.run import check_resumable, solver_options
-from hapsmodel.summaries import format_result_summary, result_summary
+from hapsmodel.summaries import elite_robustness_lines, format_result_summary, result_summary
 from hapsmodel.validation import whole_number
 
 __all__ = ["solve"]
@@ -80,6 +81,8 @@ def _plan_new(
         errors=given["errors"],
         threshold_m=given["threshold_m"],
         haps_availability=given["haps_availability"] or "center",
+        objective=ObjectiveSpec.parse(given["objective"] or ""),
+        snapshots=given["snapshots"] or "worst",
     )
     output = output or Path.cwd() / f"{scenario_path.stem}_result.h5"
     hint = f", or --resume {output} to continue the run it holds"
@@ -117,6 +120,16 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
         raise _conflict("--haps-availability", given["haps_availability"], recorded_rule)
     if given["errors"] is not None and preset(given["errors"]).to_dict() != settings["errors"]:
         raise _conflict("--errors", given["errors"], settings["errors"]["name"])
+    if given["snapshots"] is not None:
+        raise InvalidInputError(
+            "--snapshots is fixed when a run starts (the result file records its epochs); drop "
+            "it to resume, or start a new run with -o NEW.h5"
+        )
+    recorded_objective = ObjectiveSpec.from_dict(settings.get("objective") or {})
+    if given["objective"] is not None and ObjectiveSpec.parse(given["objective"]) != (
+        recorded_objective
+    ):
+        raise _conflict("--objective", given["objective"], recorded_objective.to_dict())
 
 
 def _plan_resume(
@@ -359,6 +372,19 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     "the method's default) or only above the mask at each receiver (receiver).",
 )
 @click.option(
+    "--snapshots",
+    type=click.Choice(["worst", "all"]),
+    help="Epochs the objective runs over: the scenario's worst snapshots (the method's, "
+    "default) or every epoch of the day.",
+)
+@click.option(
+    "--objective",
+    metavar="WORDS",
+    help="What to minimize instead of the method's average 3D PEB: comma-separated words "
+    "peb|hpeb|vpeb, mean|pNN (over the snapshots), n-1-worst|n-1-mean, "
+    "drift=RADIUS_M[:VERTICAL_M[:expected|worst]], e.g. hpeb,p95 (docs/beyond.md).",
+)
+@click.option(
     "-o",
     "--output",
     type=click.Path(dir_okay=False),
@@ -442,4 +468,6 @@ def solve(
         )
         raise KeyboardInterrupt
     click.echo(f"wrote {plan.output}")
-    click.echo(format_result_summary(result_summary(read_results(plan.output))))
+    written = read_results(plan.output)
+    click.echo(format_result_summary(result_summary(written)))
+    click.echo("\n" + "\n".join(elite_robustness_lines(plan.problem, written)))

@@ -8,6 +8,7 @@ from typing import Any
 from hapsmodel.comparison_report import format_summary_markdown
 from hapsmodel.reporting.figure_set import ReportFigure, Skipped
 from hapsmodel.reporting.inputs import ReportInputs
+from hapsmodel.robust_objective import robustness
 
 __all__ = ["report_markdown"]
 
@@ -22,6 +23,36 @@ def _tables(summary: dict[str, Any]) -> list[str]:
             line = "#" + line
         lines.append(line)
     return lines
+
+
+def _beyond(data: ReportInputs) -> list[str]:
+    """Each run's elite beyond the method: HPEB, VPEB and the average PEB with one HAPS down."""
+    rows = []
+    for cell in data.cells:
+        if cell.result is None or cell.result.elite is None:
+            continue
+        best = cell.result.configuration(cell.result.elite.index)
+        b = robustness(data.problem, best.ecef_m)
+        n1 = b["n_minus_1"] or {"worst_m": float("nan"), "mean_m": float("nan")}
+        rows.append(
+            f"| {cell.solver} | {cell.seed} | {best.count} | {best.avg_peb_m:.3f} | "
+            f"{b['hpeb_m']:.3f} | {b['vpeb_m']:.3f} | {n1['worst_m']:.3f} | {n1['mean_m']:.3f} |"
+        )
+    if not rows:
+        return []
+    return [
+        "## Beyond the method",
+        "",
+        "Each run's elite: its objective value, average horizontal and vertical bounds, and the "
+        "average 3D PEB with one HAPS down (worst and mean over the HAPS), in metres over the "
+        f"problem's {data.problem.snapshot_indices.size} snapshots. Objective: "
+        f"{data.problem.objective.describe()}.",
+        "",
+        "| solver | seed | HAPS | objective | HPEB | VPEB | one down, worst | one down, mean |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
 
 
 def _head(data: ReportInputs) -> list[str]:
@@ -57,5 +88,5 @@ def report_markdown(
     if skipped:
         lines += ["", "## Skipped figures", ""]
         lines += [f"* {s.title} (`{s.file}`): {s.reason}." for s in skipped]
-    lines += ["", *_tables(summary)]
+    lines += ["", *_beyond(data), *_tables(summary)]
     return "\n".join(lines) + "\n"
