@@ -53,8 +53,8 @@ class PlacementProblem:
     scenario : Scenario
     n_haps : (int or None, int or None), optional
         Bounds ``(n_min, n_max)`` of the HAPS count; None (or a None bound) takes the
-        scenario's (``settings.n_min`` raised to at least 1, ``settings.n_max``; 1..8 by
-        default).
+        scenario's (``settings.n_min`` raised to at least 1, or 2 under an outage objective,
+        ``settings.n_max``; 1..8 by default).
     errors : str or ErrorPreset, optional
         Error model; default the scenario's.
     snapshots : "worst", "all" or sequence of int
@@ -96,17 +96,19 @@ class PlacementProblem:
                 f"got {type(self.scenario).__name__}"
             )
         s = self.scenario.settings
-        self.n_haps = _count_bounds(self.n_haps, (max(1, int(s.n_min)), int(s.n_max)))
+        if not isinstance(self.objective, ObjectiveSpec):
+            raise InvalidInputError(
+                f"objective must be a hapsmodel.ObjectiveSpec, got {self.objective!r}"
+            )
+        # under an outage rule one HAPS is no plan: with it down only the satellites are left
+        fewest = 2 if self.objective.outage != "none" else 1
+        self.n_haps = _count_bounds(self.n_haps, (max(fewest, int(s.n_min)), int(s.n_max)))
         if isinstance(self.errors, str) or self.errors is None:
             self.errors = preset(self.errors) if self.errors else self.scenario.errors
         self.threshold_m = _threshold(
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
         one_of("haps_availability", self.haps_availability, HAPS_AVAILABILITY)
-        if not isinstance(self.objective, ObjectiveSpec):
-            raise InvalidInputError(
-                f"objective must be a hapsmodel.ObjectiveSpec, got {self.objective!r}"
-            )
         self.constraints = ConstraintSet(self.region)
 
     # ------------------------------------------------------------------ data views

@@ -167,3 +167,10 @@ def test_zero_drift_is_no_drift_and_samples_are_seeded(demo, problem, configs) -
 def test_bad_objective_values_are_refused(make, message) -> None:
     with pytest.raises(InvalidInputError, match=message):
         make()
+
+
+def test_an_outage_objective_plans_two_haps_or_more_by_default(demo) -> None:
+    outage = hm.ObjectiveSpec(outage="n-1-mean")
+    assert hm.PlacementProblem(demo, objective=outage).n_haps == (2, 8)
+    assert hm.PlacementProblem(demo, n_haps=(1, 3), objective=outage).n_haps == (1, 3)
+    assert hm.PlacementProblem(demo, objective=hm.ObjectiveSpec(metric="vertical")).n_haps == (1, 8)
