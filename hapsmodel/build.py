@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from hapsmodel import geodesy, orbits, receivers, visibility
 from hapsmodel._version import __version__
 from hapsmodel.cities import City, load_structures
+from hapsmodel.constellations import NOMINAL_SOURCES, nominal_positions
 from hapsmodel.exceptions import DataFileError, GeometryError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.files.hdf5 import remove_stale_temp_files
@@ -290,12 +291,35 @@ def region_center(receivers_ecef_m: NDArray) -> NDArray[np.float64]:
 
 
 def _orbits(spec: BuildSpec) -> tuple[orbits.OrbitSet, str]:
+    """The satellites of the spec's systems and the name of their source."""
     epochs = orbits.epoch_grid(spec.start, spec.step_s, spec.epoch_count)
     if spec.nominal_gps:
-        return orbits.nominal_gps_positions(epochs), "nominal 24-slot GPS (SPS PS)"
-    orbit_set = orbits.tle_positions(spec.tle, epochs)  # reads and checks the file first
+        source = " + ".join(NOMINAL_SOURCES[system] for system in spec.systems)
+        return nominal_positions(spec.systems, epochs), source
+    orbit_set = orbits.tle_positions(spec.tle, epochs, spec.tle_system)  # checks the file first
     digest = hashlib.sha256(Path(spec.tle).read_bytes()).hexdigest()
-    return orbit_set, f"TLE {Path(spec.tle).name} sha256 {digest}"
+    return _of_systems(orbit_set, spec), f"TLE {Path(spec.tle).name} sha256 {digest}"
+
+
+def _of_systems(orbit_set: orbits.OrbitSet, spec: BuildSpec) -> orbits.OrbitSet:
+    """The satellites of a TLE file that belong to the spec's systems (each must have one)."""
+    found = set(orbit_set.systems)
+    for system in spec.systems:
+        if system not in found:
+            raise DataFileError(
+                f"TLE file {spec.tle} has no {system} satellite (it holds "
+                f"{', '.join(sorted(found))}); give a TLE file with {system} satellites or drop "
+                f"{system} from systems in [orbits] (--systems)"
+            )
+    keep = [k for k, system in enumerate(orbit_set.systems) if system in spec.systems]
+    if len(keep) == len(orbit_set.names):
+        return orbit_set
+    return orbits.OrbitSet(
+        tuple(orbit_set.names[k] for k in keep),
+        orbit_set.epochs_unix_s,
+        orbit_set.ecef_m[:, keep],
+        tuple(orbit_set.systems[k] for k in keep),
+    )
 
 
 def build_scenario(
@@ -335,6 +359,7 @@ def build_scenario(
         orbit_set.ecef_m,
         errors.information_weights(),
         spec.settings.elevation_mask_deg,
+        systems=orbit_set.systems,
     )
     sat_only = satellite_only_peb_per_epoch(sat_fim)
     metadata = {
@@ -357,6 +382,7 @@ def build_scenario(
         sat_only_peb_m=sat_only,
         sat_ecef_m=orbit_set.ecef_m,
         sat_names=orbit_set.names,
+        sat_systems=orbit_set.systems,
         city=mesh,
         errors=errors,
         settings=spec.settings,

@@ -19,7 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel import geodesy
-from hapsmodel.peb import SatelliteFim, peb_reference, snapshot_mean
+from hapsmodel.gnss_systems import SYSTEMS, reference_system
+from hapsmodel.peb import SatelliteFim, fim_reference_multi, peb_reference, snapshot_mean
 from hapsmodel.sources import SourceGeometry, source_geometry
 
 __all__ = [
@@ -359,6 +360,7 @@ def population_objective_reference(
     configurations: list[NDArray],
     elevation_mask_deg: float = 10.0,
     haps_mask_deg: float | None = None,
+    sat_systems: tuple[str, ...] = (),
 ) -> NDArray[np.float64]:
     """Slow per-receiver reference of the average PEB, one configuration at a time.
 
@@ -366,9 +368,15 @@ def population_objective_reference(
     :func:`hapsmodel.sources.source_geometry` (az/el from geodesy, LOS from the mask) and
     calls :func:`hapsmodel.peb.peb_reference` (``np.linalg.inv``) on that receiver alone.
     Satellites below ``elevation_mask_deg`` at a receiver are unavailable to it, HAPS below
-    ``haps_mask_deg`` (default the same; -90 deg makes every HAPS available).
+    ``haps_mask_deg`` (default the same; -90 deg makes every HAPS available). With
+    ``sat_systems`` of more than one system, each has its own clock and the HAPS share the
+    reference system's: :func:`hapsmodel.peb.fim_reference_multi` builds the full FIM.
     """
     haps_mask = elevation_mask_deg if haps_mask_deg is None else haps_mask_deg
+    multi = len(set(sat_systems)) > 1
+    if multi:
+        sat_index = [SYSTEMS.index(tag) for tag in sat_systems]
+        reference = SYSTEMS.index(reference_system(sat_systems))
     out = np.empty(len(configurations))
     for i, config in enumerate(configurations):
         haps = np.asarray(config, float).reshape(-1, 3)
@@ -380,7 +388,11 @@ def population_objective_reference(
                 hap = source_geometry(rx, sky, haps, haps_mask)
                 w = np.concatenate([_weights_of(sat, sat_psi), _weights_of(hap, haps_psi)])
                 unit = np.concatenate([sat.unit[0], hap.unit[0]])
-                values.append(peb_reference(unit, w))
+                if multi:
+                    index = [*sat_index, *[reference] * len(haps)]
+                    values.append(fim_reference_multi(unit, w, index, len(SYSTEMS)))
+                else:
+                    values.append(peb_reference(unit, w))
         out[i] = np.mean(values)
     return out
 

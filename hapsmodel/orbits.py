@@ -30,6 +30,7 @@ from skyfield.framelib import itrs
 from skyfield.timelib import Time, Timescale
 
 from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.gnss_systems import SYSTEMS, system_of_name
 from hapsmodel.tle import TleRecord, load_tle_file
 
 __all__ = [
@@ -166,6 +167,9 @@ class OrbitSet:
         UTC unix seconds.
     ecef_m : ndarray, shape (E, S, 3)
         ITRS/ECEF positions, metres.
+    systems : tuple of str, length S
+        GNSS system of every satellite (one of :data:`hapsmodel.gnss_systems.SYSTEMS`);
+        empty (the default) means all ``"gps"``.
 
     The arrays are stored as read-only float64 copies.
     """
@@ -173,9 +177,16 @@ class OrbitSet:
     names: tuple[str, ...]
     epochs_unix_s: NDArray[np.float64]
     ecef_m: NDArray[np.float64]
+    systems: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         names = tuple(str(name) for name in self.names)
+        systems = tuple(str(s) for s in self.systems) or ("gps",) * len(names)
+        if len(systems) != len(names) or not set(systems) <= set(SYSTEMS):
+            raise InvalidInputError(
+                f"systems must give one of {', '.join(SYSTEMS)} for each of the {len(names)} "
+                f"satellites, got {systems!r:.200}"
+            )
         epochs = np.array(self.epochs_unix_s, dtype=float)
         ecef = np.array(self.ecef_m, dtype=float)
         if epochs.ndim != 1:
@@ -188,6 +199,7 @@ class OrbitSet:
         epochs.setflags(write=False)
         ecef.setflags(write=False)
         object.__setattr__(self, "names", names)
+        object.__setattr__(self, "systems", systems)
         object.__setattr__(self, "epochs_unix_s", epochs)
         object.__setattr__(self, "ecef_m", ecef)
 
@@ -215,7 +227,30 @@ def _satellite_ecef_m(record: TleRecord, t: Time, path: Path) -> NDArray[np.floa
     return xyz_m
 
 
-def tle_positions(path: str | Path, epochs_unix_s: ArrayLike) -> OrbitSet:
+def _tle_systems(records: list[TleRecord], system: str, path: Path) -> tuple[str, ...]:
+    """The system of every record: ``system`` for all, or by name for ``"auto"``."""
+    if system != "auto":
+        if system not in SYSTEMS:
+            raise InvalidInputError(
+                f"unknown TLE system {system!r}; give 'auto' (by satellite name) or one of "
+                f"{', '.join(SYSTEMS)}"
+            )
+        return (system,) * len(records)
+    systems = []
+    for name, _, _ in records:
+        found = system_of_name(name)
+        if found is None:
+            raise DataFileError(
+                f"TLE file {path}: cannot tell the GNSS system of satellite {name!r} from its "
+                "name (CelesTrak names such as 'GPS BIIR-2 (PRN 13)', 'GSAT0101 (PRN E11)', "
+                "'BEIDOU-3 M1 (C19)', 'COSMOS 2425 (GLONASS)' are recognised); rename it, or "
+                'take the whole file as one system with tle_system = "gps" in [orbits]'
+            )
+        systems.append(found)
+    return tuple(systems)
+
+
+def tle_positions(path: str | Path, epochs_unix_s: ArrayLike, system: str = "gps") -> OrbitSet:
     """Positions of every satellite of a TLE file, propagated with SGP4 (skyfield).
 
     Parameters
@@ -224,24 +259,30 @@ def tle_positions(path: str | Path, epochs_unix_s: ArrayLike) -> OrbitSet:
         CelesTrak-style TLE file (see :func:`hapsmodel.tle.load_tle_file`).
     epochs_unix_s : array_like, shape (E,)
         UTC unix seconds.
+    system : str
+        GNSS system of every satellite of the file (one of
+        :data:`hapsmodel.gnss_systems.SYSTEMS`; default GPS), or ``"auto"`` to tell each
+        satellite's system from its name (:func:`hapsmodel.gnss_systems.system_of_name`).
 
     Returns
     -------
     OrbitSet
-        Names from the file, positions in ITRS metres, shape (E, S, 3).
+        Names and systems from the file, positions in ITRS metres, shape (E, S, 3).
 
     Raises
     ------
     DataFileError
-        For a bad file (see :func:`hapsmodel.tle.load_tle_file`) or if SGP4 reports an
-        error for a satellite at some epoch (the message names the satellite).
+        For a bad file (see :func:`hapsmodel.tle.load_tle_file`), a name whose system
+        ``"auto"`` cannot tell, or if SGP4 reports an error for a satellite at some epoch
+        (the message names the satellite).
     """
     epochs = _as_epochs(epochs_unix_s)
     path = Path(path)
     records = load_tle_file(path)
+    systems = _tle_systems(records, system, path)
     t = _skyfield_time(epochs)
     ecef_m = np.stack([_satellite_ecef_m(record, t, path) for record in records], axis=1)
-    return OrbitSet(tuple(r[0] for r in records), epochs, ecef_m)
+    return OrbitSet(tuple(r[0] for r in records), epochs, ecef_m, systems)
 
 
 # ---------------------------------------------------------------------------------------

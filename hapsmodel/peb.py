@@ -36,6 +36,7 @@ __all__ = [
     "SatelliteFim",
     "fim_inverse_entries",
     "fim_reference",
+    "fim_reference_multi",
     "fim_terms",
     "gdop_reference",
     "peb_from_terms",
@@ -79,6 +80,47 @@ def fim_reference(unit_vectors: ArrayLike, weights: ArrayLike) -> NDArray[np.flo
     w = np.asarray(weights, float)
     h = np.concatenate([u, np.ones((*u.shape[:-1], 1))], axis=-1)
     return np.swapaxes(h * w[..., None], -1, -2) @ h  # H^T diag(psi) H
+
+
+def fim_reference_multi(
+    unit_vectors: ArrayLike, weights: ArrayLike, system_index: ArrayLike, n_systems: int
+) -> NDArray[np.float64]:
+    """3D PEB (metres) with one clock unknown per GNSS system, by the full FIM and
+    ``np.linalg.inv``; +inf where it is singular.
+
+    The state is ``[x, y, z, cb_0 .. cb_{k-1}]`` and source ``j`` of system ``s`` has
+    ``h_j = [u_j, e_s]``. A clock with no available source (``c_s = 0``) is unobservable and
+    its row and column are dropped (its sources add nothing). The multi-clock counterpart of
+    :func:`peb_reference`, for tests of the reduced terms of
+    :func:`hapsmodel.snapshots.reduced_terms`.
+
+    Parameters
+    ----------
+    unit_vectors : array_like, shape (..., K, 3)
+    weights : array_like, shape (..., K)
+        Information weights (1/m^2), 0 for an unavailable source.
+    system_index : array_like of int, shape (K,)
+        Clock (system) of every source, in ``0 .. n_systems - 1``.
+    n_systems : int
+        Number of clocks k.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    u = np.asarray(unit_vectors, float)
+    w = np.asarray(weights, float)
+    clocks = np.eye(int(n_systems))[np.asarray(system_index, np.intp)]  # (K, k)
+    h = np.concatenate([u, np.broadcast_to(clocks, (*u.shape[:-1], clocks.shape[1]))], axis=-1)
+    fim = (np.swapaxes(h * w[..., None], -1, -2) @ h).reshape((-1, *h.shape[-1:] * 2))
+    out = np.full(fim.shape[0], np.inf)
+    for n, full in enumerate(fim):
+        keep = np.r_[np.ones(3, bool), np.diag(full)[3:] > 0.0]
+        matrix = full[np.ix_(keep, keep)]
+        eig = np.linalg.eigvalsh(matrix)
+        if eig[0] > RCOND * eig[-1]:
+            out[n] = np.trace(np.linalg.inv(matrix)[:3, :3])
+    return np.sqrt(out).reshape(u.shape[:-2])
 
 
 def _trace_of_inverse_reference(fim: NDArray[np.float64], block: int) -> NDArray[np.float64]:

@@ -169,7 +169,9 @@ class PlacementProblem:
     def satellite_terms(
         self, epochs: NDArray[np.int64], unit_weights: bool = False
     ) -> SatelliteFim:
-        """Satellite FIM terms of the ROI receivers at the given epochs."""
+        """Satellite FIM terms of the ROI receivers at the given epochs, with one clock per
+        GNSS system of the scenario reduced to the 10 terms (see
+        :func:`hapsmodel.snapshots.reduced_terms`)."""
         rx = self.receivers
         return satellite_fim(
             rx.ecef_m.T,
@@ -178,6 +180,7 @@ class PlacementProblem:
             self.errors.information_weights(),
             self.elevation_mask_deg,
             unit_weights=unit_weights,
+            systems=self.scenario.sat_systems,
         )
 
     @cached_property
@@ -327,6 +330,7 @@ class PlacementProblem:
             [np.asarray(c, float) for c in configurations],
             self.elevation_mask_deg,
             self.haps_mask_deg,
+            scn.sat_systems,
         )
 
     def gdop(self, population: Population | Sequence[ArrayLike] | ArrayLike) -> Any:

@@ -103,6 +103,9 @@ class Scenario:
         One unique id per receiver: the site id for surveyed sites, ``rx`` and the 0-based row
         otherwise (:func:`~hapsmodel.files.scenario_schema.generated_receiver_ids`, also the
         default when none are given).
+    sat_systems : tuple of str (S,)
+        GNSS system of every satellite (:data:`~hapsmodel.gnss_systems.SYSTEMS`); empty (the
+        default) means all ``"gps"``, as files of schema versions 1 and 2 are read.
     """
 
     receivers_lla: NDArray[np.float64]
@@ -120,11 +123,14 @@ class Scenario:
     settings: Settings = field(default_factory=Settings)
     metadata: dict[str, Any] = field(default_factory=dict)
     receiver_ids: tuple[str, ...] = ()
+    sat_systems: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.receiver_ids:
             ids = generated_receiver_ids(len(self.receivers_lla))
             object.__setattr__(self, "receiver_ids", ids)
+        if not self.sat_systems:
+            object.__setattr__(self, "sat_systems", ("gps",) * len(self.sat_names))
 
     @property
     def n_receivers(self) -> int:

@@ -6,15 +6,19 @@ the highest satellite-only average PEB over the ROI, where HAPS help most.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel import peb
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.gnss_systems import SYSTEMS, reference_system
 from hapsmodel.ranging import InformationWeights
 from hapsmodel.sources import source_geometry
 
 __all__ = [
+    "reduced_terms",
     "satellite_fim",
     "satellite_only_peb_per_epoch",
     "satellite_only_peb_per_receiver",
@@ -24,6 +28,53 @@ __all__ = [
 _EPOCH_CHUNK = 8
 
 
+def reduced_terms(
+    unit_vectors: ArrayLike, weights: ArrayLike, system_index: ArrayLike, reference: int = 0
+) -> NDArray[np.float64]:
+    """The 10 FIM terms of sources with one clock per system, the others' clocks eliminated.
+
+    With systems ``s`` the FIM is ``[[A, B], [B^T, diag(c_s)]]`` (``b_s = sum_s psi u``,
+    ``c_s = sum_s psi``) and its position block of the inverse is that of the 4x4 FIM
+    ``[[A', b_ref], [b_ref^T, c_ref]]`` with ``A' = A - sum_{s != ref} b_s b_s^T / c_s``: the
+    returned terms, exact for any number of clocks, to which HAPS sharing the reference
+    clock add their own terms. A system with ``c_s = 0`` (no available source) has an
+    unobservable clock and no term. With every source of the reference system this is
+    exactly :func:`hapsmodel.peb.fim_terms`.
+
+    Parameters
+    ----------
+    unit_vectors : array_like, shape (..., K, 3)
+    weights : array_like, shape (..., K)
+        Information weights (1/m^2), 0 for an unavailable source.
+    system_index : array_like of int, shape (K,)
+        Clock of every source.
+    reference : int
+        The clock the terms keep (and HAPS share).
+
+    Returns
+    -------
+    ndarray, shape (10, ...)
+        Terms in the order of :data:`hapsmodel.peb.FIM_TERMS`.
+    """
+    u = np.asarray(unit_vectors, float)
+    w = np.asarray(weights, float)
+    index = np.asarray(system_index, np.intp)
+    terms = peb.fim_terms(u, w)
+    others = [int(s) for s in np.unique(index) if s != reference]
+    if not others:
+        return terms
+    is_ref = index == reference
+    terms[6:] = peb.fim_terms(u[..., is_ref, :], w[..., is_ref])[6:]
+    for system in others:
+        own = index == system
+        part = peb.fim_terms(u[..., own, :], w[..., own])
+        b, c = part[6:9], part[9]
+        inv_c = np.divide(1.0, c, out=np.zeros_like(c), where=c > 0.0)
+        for k, (i, j) in enumerate(peb._PAIRS):
+            terms[k] -= b[i] * b[j] * inv_c
+    return terms
+
+
 def satellite_fim(
     receivers_ecef_m: ArrayLike,
     skyline_el_deg: ArrayLike,
@@ -31,21 +82,45 @@ def satellite_fim(
     psi: InformationWeights,
     elevation_mask_deg: float = 10.0,
     unit_weights: bool = False,
+    systems: Sequence[str] | None = None,
+    system_psi: Mapping[str, tuple[float, float]] | None = None,
 ) -> peb.SatelliteFim:
     """Satellite FIM terms (10, T, R) of receivers at the epochs of ``sat_ecef_m`` (T, S, 3).
 
     With ``unit_weights`` every available satellite weighs 1 (the GDOP geometry).
+
+    Parameters
+    ----------
+    systems : sequence of str, shape (S,), optional
+        GNSS system of every satellite; each system has its own clock unknown and the terms
+        are :func:`reduced_terms` keeping the clock of
+        :func:`~hapsmodel.gnss_systems.reference_system` (the HAPS' time scale). None, or a
+        single system, gives the single-clock terms.
+    system_psi : mapping of str to (float, float), optional
+        ``{system: (psi_los, psi_nlos)}`` in 1/m^2 for systems whose satellites weigh
+        otherwise than ``psi.sat_los`` / ``psi.sat_nlos``.
     """
     sat = np.asarray(sat_ecef_m, float)
+    tags = tuple(systems) if systems is not None else ("gps",) * sat.shape[1]
+    if len(tags) != sat.shape[1] or not set(tags) <= set(SYSTEMS):
+        raise InvalidInputError(
+            f"systems must name one of {', '.join(SYSTEMS)} for each of the {sat.shape[1]} "
+            "satellites"
+        )
+    index = np.array([SYSTEMS.index(tag) for tag in tags], np.intp)
+    reference = SYSTEMS.index(reference_system(tags))
+    psi_los: float | NDArray[np.float64] = psi.sat_los
+    psi_nlos: float | NDArray[np.float64] = psi.sat_nlos
+    if system_psi:
+        pairs = [system_psi.get(tag, (psi.sat_los, psi.sat_nlos)) for tag in tags]
+        psi_los, psi_nlos = (np.array(column, float) for column in zip(*pairs, strict=True))
     chunks = []
     for start in range(0, sat.shape[0], _EPOCH_CHUNK):
         geo = source_geometry(
             receivers_ecef_m, skyline_el_deg, sat[start : start + _EPOCH_CHUNK], elevation_mask_deg
         )
-        weights = (
-            geo.available.astype(float) if unit_weights else geo.weights(psi.sat_los, psi.sat_nlos)
-        )
-        chunks.append(peb.fim_terms(geo.unit, weights))
+        weights = geo.available.astype(float) if unit_weights else geo.weights(psi_los, psi_nlos)
+        chunks.append(reduced_terms(geo.unit, weights, index, reference))
     return peb.SatelliteFim(np.concatenate(chunks, axis=1))
 
 

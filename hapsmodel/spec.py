@@ -27,6 +27,7 @@ from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.hdf5 import FormatError
 from hapsmodel.files.scenario_schema import check_settings as check_settings_rules
 from hapsmodel.files.scenario_schema import settings_from
+from hapsmodel.gnss_systems import DEFAULT_SYSTEMS, SYSTEMS, check_systems
 from hapsmodel.orbits import epoch_grid
 from hapsmodel.ranging import preset
 from hapsmodel.scenario import Settings
@@ -76,6 +77,8 @@ _SECTIONS: dict[str, dict[str, str]] = {
     "orbits": {
         "tle": "tle",
         "nominal_gps": "nominal_gps",
+        "systems": "systems",
+        "tle_system": "tle_system",
         "start": "start",
         "step_s": "step_s",
         "count": "epoch_count",
@@ -92,7 +95,7 @@ _OPTIONS = {
     for name in (
         "name buildings height_field height_unit base_field base_unit osm synthetic center seed "
         "city_extent_m receivers grid_spacing_m receiver_extent_m antenna_height_m sites tle "
-        "nominal_gps start errors skyline_threshold_deg skyline_sub_azimuths structures"
+        "nominal_gps systems start errors skyline_threshold_deg skyline_sub_azimuths structures"
     ).split()
 } | {"n_worst": "--worst", "meshes": "--mesh"}
 
@@ -110,9 +113,12 @@ _EXAMPLES = {
     "site_id_column": '"site_id"',
     "tle": '"gps-ops.txt"',
     "nominal_gps": "true",
+    "systems": '["gps", "galileo"]',
+    "tle_system": '"gps"',
     "structures": '"bridges.geojson"',
 }
 
+_SYSTEMS_TOML = 'systems = ["gps", "galileo"] in [orbits]'
 _POSITIVE = ("city_extent_m", "grid_spacing_m", "street_spacing_m", "receiver_extent_m")
 _MAX_EPOCHS = 100_000
 _KIND_TEXT = {
@@ -159,6 +165,8 @@ class BuildSpec:
     # orbits
     tle: str | None = None
     nominal_gps: bool = False
+    systems: tuple[str, ...] = DEFAULT_SYSTEMS
+    tle_system: str = "auto"
     start: str = "2025-11-21T00:00Z"
     step_s: float = 900.0
     epoch_count: int = 97
@@ -212,7 +220,7 @@ class BuildSpec:
             Naming the value, its key and option, and the fix.
         """
         for name in self.field_names():
-            if name not in ("settings", "meshes"):
+            if name not in ("settings", "meshes", "systems"):
                 _check_type(name, getattr(self, name), f"build value {name}")
         self._check_city()
         self._check_receivers()
@@ -256,6 +264,12 @@ class BuildSpec:
     def _check_orbits(self) -> None:
         if (self.tle is None) == (not self.nominal_gps):
             raise InvalidInputError("give exactly one orbit source: --tle FILE or --nominal-gps")
+        check_systems(self.systems, f"build value systems ({_spelling('systems')})", _SYSTEMS_TOML)
+        if self.tle_system != "auto" and self.tle_system not in SYSTEMS:
+            raise InvalidInputError(
+                f"tle_system in [orbits] is {self.tle_system!r}; give \"auto\" (each satellite's "
+                f"system from its name) or one of {', '.join(SYSTEMS)}, e.g. tle_system = \"gps\""
+            )
         if self.epoch_count > _MAX_EPOCHS:
             raise InvalidInputError(
                 f"{self.epoch_count} epochs is more than the {_MAX_EPOCHS} a build computes; "
@@ -421,6 +435,14 @@ def _section_values(section: str, table: Any, path: Path) -> dict[str, Any]:
         where = f"spec file {path}: [{section}] {key}"
         if key == "meshes":
             values["meshes"] = mesh_entries(value, where, path.parent)
+            continue
+        if key == "systems":
+            if not isinstance(value, list):
+                raise InvalidInputError(
+                    f"{where} = {toml_text(value)} is not a list of GNSS systems; write e.g. "
+                    f"{_SYSTEMS_TOML}"
+                )
+            values["systems"] = check_systems(value, where, _SYSTEMS_TOML)
             continue
         _check_type(keys[key], value, where, key)
         values[keys[key]] = value

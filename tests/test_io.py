@@ -195,7 +195,9 @@ def test_empty_city_and_no_satellites_round_trip(tmp_path: Path, scenario: Scena
     empty_city = CityMeshData(
         np.zeros((0, 3)), np.zeros((0, 3), int), np.zeros(0, int), np.zeros(0), (0.0, 0.0, 0.0), ""
     )
-    bare = replace(scenario, city=empty_city, sat_ecef_m=np.zeros((E, 0, 3)), sat_names=())
+    bare = replace(
+        scenario, city=empty_city, sat_ecef_m=np.zeros((E, 0, 3)), sat_names=(), sat_systems=()
+    )
     scenario_io.write_scenario(bare, tmp_path / "bare.h5")
     loaded = Scenario.load(tmp_path / "bare.h5")
     assert loaded.city.faces.shape == (0, 3)

@@ -19,9 +19,10 @@ from hapsmodel.cli.common import (
     executor_options,
     stderr_console,
 )
-from hapsmodel.exceptions import HapsmodelError
+from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.lock import exclusive_lock
+from hapsmodel.gnss_systems import SYSTEMS, check_systems
 from hapsmodel.scenario import Scenario
 from hapsmodel.spec import BuildSpec, load_spec
 from hapsmodel.summaries import format_scenario_summary, scenario_summary
@@ -43,6 +44,17 @@ def _parse_center(
     if not -90.0 <= lat_deg <= 90.0:
         raise click.BadParameter(f"latitude {lat_deg} is outside [-90, 90]; give LAT,LON")
     return lat_deg, lon_deg
+
+
+def _parse_systems(
+    _ctx: click.Context, _param: click.Parameter, value: str | None
+) -> tuple[str, ...] | None:
+    if value is None:
+        return None
+    try:
+        return check_systems(value.split(","), f"--systems {value}", "--systems gps,galileo")
+    except InvalidInputError as err:
+        raise click.BadParameter(str(err)) from None
 
 
 _BUILD_OPTIONS = [
@@ -100,12 +112,22 @@ _BUILD_OPTIONS = [
         "degree).",
     ),
     click.option("--sites", type=click.Path(dir_okay=False), help="CSV of receiver sites."),
-    click.option("--tle", type=click.Path(dir_okay=False), help="GPS TLE file."),
+    click.option(
+        "--tle",
+        type=click.Path(dir_okay=False),
+        help="TLE file (systems told from the satellite names).",
+    ),
     click.option(
         "--nominal-gps",
         is_flag=True,
         default=None,
-        help="Use the nominal 24-slot GPS constellation.",
+        help="Use the nominal constellations (24-slot GPS, Walker 24/3/1 for the others).",
+    ),
+    click.option(
+        "--systems",
+        callback=_parse_systems,
+        metavar="LIST",
+        help=f"GNSS systems, comma-separated among {','.join(SYSTEMS)} (default gps).",
     ),
     click.option("--start", metavar="ISO8601", help="First epoch (UTC)."),
     click.option("--errors", metavar="PRESET", help="Error-model preset (default baseline)."),

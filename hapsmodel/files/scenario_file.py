@@ -310,7 +310,7 @@ def _fields_of(content: Content) -> dict[str, Any]:
             city[spec.field.removeprefix("city.")] = array
         else:
             top[spec.field] = array
-    for name in ("sat_names", "receiver_ids"):
+    for name in ("sat_names", "sat_systems", "receiver_ids"):
         top[name] = tuple(str(text) for text in top[name])
     city["structure_names"] = tuple(str(text) for text in city["structure_names"])
     city.update(

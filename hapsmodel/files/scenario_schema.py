@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.files.hdf5 import FormatError, decoded
+from hapsmodel.gnss_systems import SYSTEMS
 from hapsmodel.ranging import ErrorPreset
 from hapsmodel.settings import Settings
 
@@ -102,6 +103,7 @@ DATASETS = (
     DatasetSpec("/epochs/sat_only_peb_m", "sat_only_peb_m", "float", ("E",), "m", allow_inf=True),
     DatasetSpec("/satellites/names", "sat_names", "str", ("S",)),
     DatasetSpec("/satellites/ecef_m", "sat_ecef_m", "float", ("E", "S", 3), "m", compress=True),
+    DatasetSpec("/satellites/system", "sat_systems", "str", ("S",), since=3),
     DatasetSpec(
         "/city/vertices_enu_m", "city.vertices_enu_m", "float", ("V", 3), "m", compress=True
     ),
@@ -138,6 +140,8 @@ def upgraded(spec: DatasetSpec, arrays: Mapping[str, NDArray[Any]]) -> NDArray[A
     if spec.path == "/receivers/id":
         n_receivers = arrays["/receivers/lla"].shape[0]
         return np.asarray(generated_receiver_ids(n_receivers), dtype=object)
+    if spec.path == "/satellites/system":  # GPS alone before version 3
+        return np.asarray(["gps"] * arrays["/satellites/names"].shape[0], dtype=object)
     if spec.since == 3 and spec.path.startswith("/city/"):  # no structures before version 3
         empty = {"float": np.zeros((0, 3, 3)), "int": np.zeros(0, np.int64)}
         return empty.get(spec.kind, np.zeros(0, dtype=object))
@@ -321,6 +325,16 @@ def _check_values(arrays: Mapping[str, NDArray[Any]], dims: dict[str, tuple[int,
     _check_indices("/city/face_building", arrays["/city/face_building"], dims["B"])
     _check_indices("/city/triangle_structure", arrays["/city/triangle_structure"], dims["C"])
     _check_ids("/city/structure_names", arrays["/city/structure_names"], "structure")
+    _check_systems(arrays["/satellites/system"])
+
+
+def _check_systems(systems: NDArray[Any]) -> None:
+    for index, name in enumerate(systems):
+        if name not in SYSTEMS:
+            raise FormatError(
+                f"/satellites/system holds {name!r} at index {index}; every satellite's system "
+                f"must be one of {', '.join(SYSTEMS)}"
+            )
 
 
 def settings_from(values: Mapping[str, Any]) -> Settings:
