@@ -8,7 +8,11 @@ receiver-snapshot FIMs per second of
 * the plain reference (``population_reference``: einsum FIMs, condition check, inverse);
 * bare ``np.linalg.inv`` of prebuilt 4x4 FIMs (the least a numpy user would do),
 
-and the ratios, all measured in this run. Run from the repository root:
+and the ratios, all measured in this run. It then times the once-per-problem satellite-term
+precompute with three GNSS clocks (GPS + Galileo + BeiDou, 10 satellites each, on the same
+snapshots and receivers: ``hapsmodel.snapshots.reduced_terms``) against the single-clock
+``fim_terms`` of the same 30 satellites, and the kernel on the reduced terms (the same kernel:
+the clocks are eliminated before it). Run from the repository root:
 ``python -m benchmarks.bench_peb``.
 """
 
@@ -22,6 +26,7 @@ import numba
 import numpy as np
 
 from hapsmodel import peb
+from hapsmodel.snapshots import reduced_terms
 
 N_SNAPSHOTS, N_RECEIVERS, N_SATS, N_HAPS, N_POP = 10, 932, 10, 4, 100
 
@@ -113,6 +118,27 @@ def main() -> None:
     print(f"bare np.linalg.inv : {inv_rate:12.4g} FIMs/s (inverse of prebuilt FIMs only)")
     print(f"ratio fast / reference          : {fast_rate / ref_rate:8.1f}x")
     print(f"ratio fast / bare np.linalg.inv : {fast_rate / inv_rate:8.1f}x")
+    _multi_clock(hu, hw, args.repeats)
+
+
+def _multi_clock(haps_unit: np.ndarray, haps_weight: np.ndarray, repeats: int) -> None:
+    """Satellite terms with k = 3 clocks against k = 1, and the kernel on them."""
+    rng = np.random.default_rng(2025)
+    shape = (N_SNAPSHOTS, N_RECEIVERS, 3 * N_SATS)
+    unit = _unit_vectors(rng, shape)
+    weight = rng.choice([0.0, 1 / 100, 1 / 380], size=shape, p=[0.3, 0.3, 0.4])
+    system = np.repeat(np.arange(3), N_SATS)
+    runs = max(3, repeats // 10)
+    one_s = _median_seconds(lambda: peb.fim_terms(unit, weight), runs)
+    three_s = _median_seconds(lambda: reduced_terms(unit, weight, system), runs)
+    sat = peb.SatelliteFim(reduced_terms(unit, weight, system))
+    kernel_s = _median_seconds(lambda: peb.population_peb(sat, haps_unit, haps_weight), repeats)
+    print(
+        f"satellite terms, {3 * N_SATS} satellites: k = 1 clock {one_s * 1e3:.1f} ms, k = 3 "
+        f"clocks (GPS+Galileo+BeiDou) {three_s * 1e3:.1f} ms, once per problem"
+    )
+    print(f"ratio precompute k = 3 / k = 1  : {three_s / one_s:8.1f}x")
+    print(f"fast kernel on k = 3 terms      : {kernel_s * 1e3:8.2f} ms per population")
 
 
 if __name__ == "__main__":
