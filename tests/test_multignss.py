@@ -345,3 +345,58 @@ def test_cli_systems_option_refuses_a_bad_value(tmp_path: Path) -> None:
     assert run.returncode == 2
     assert "unknown GNSS system 'compass'" in run.stderr and "Traceback" not in run.stderr
     assert not (tmp_path / "x.h5").exists()
+
+
+# ----------------------------------------------------------------------------- builds
+
+TINY = BuildSpec(
+    name="tiny",
+    synthetic="calgary_like",
+    center=(51.047, -114.066),
+    seed=3,
+    city_extent_m=300.0,
+    grid_spacing_m=20.0,
+    receiver_extent_m=300.0,
+    nominal_gps=True,
+    epoch_count=9,
+    step_s=3600.0,
+    settings=dataclasses.replace(BuildSpec().settings, skyline_threshold_deg=25.0, n_worst=3),
+)
+
+
+def test_build_with_nominal_galileo_and_glonass() -> None:
+    from hapsmodel.build import build_scenario
+
+    gps = build_scenario(TINY)
+    assert gps.metadata["orbit_source"] == "nominal 24-slot GPS (SPS PS)"
+    assert gps.sat_systems == ("gps",) * 24
+    multi = build_scenario(dataclasses.replace(TINY, systems=("gps", "galileo", "glonass")))
+    assert multi.metadata["orbit_source"] == (
+        "nominal 24-slot GPS (SPS PS) + nominal Walker 56:24/3/1 Galileo (OS SIS ICD) + "
+        "nominal 64.8:24/3/1 GLONASS (ICD 5.1)"
+    )
+    assert multi.sat_systems == ("gps",) * 24 + ("galileo",) * 24 + ("glonass",) * 24
+    assert np.array_equal(multi.sat_ecef_m[:, :24], gps.sat_ecef_m)
+    assert np.all(multi.sat_only_peb_m < gps.sat_only_peb_m)  # 72 satellites beat 24
+    prob = PlacementProblem(multi)
+    assert np.array_equal(satellite_only_peb_per_epoch(prob.day_terms), multi.sat_only_peb_m)
+
+
+def test_build_from_a_mixed_tle_file(shared_data: Path, tmp_path: Path) -> None:
+    from hapsmodel.build import build_scenario
+
+    lines = (shared_data / "gps-orbits" / "gps-ops_2025-11-21.txt").read_text().splitlines()
+    names = [line.strip() for line in lines[::3]]
+    names[:8] = [f"GSAT01{k:02d} (PRN E{k + 1:02d})" for k in range(8)]
+    path = _renamed_tle(shared_data, tmp_path, names)
+    spec = dataclasses.replace(TINY, nominal_gps=False, tle=str(path))
+    gps_only = build_scenario(spec)
+    assert gps_only.sat_names == tuple(names[8:])  # the Galileo satellites are left out
+    both = build_scenario(dataclasses.replace(spec, systems=("galileo", "gps")))
+    assert both.sat_systems == ("galileo",) * 8 + ("gps",) * (len(names) - 8)
+    # never worse; equal where fewer than two of the 8 are in view (one satellite of a system
+    # only fixes that system's clock)
+    assert np.all(both.sat_only_peb_m <= gps_only.sat_only_peb_m * (1.0 + 1e-12))
+    assert np.any(both.sat_only_peb_m < gps_only.sat_only_peb_m)
+    with pytest.raises(DataFileError, match="has no beidou satellite"):
+        build_scenario(dataclasses.replace(spec, systems=("gps", "beidou")))
