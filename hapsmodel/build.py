@@ -360,6 +360,7 @@ def build_scenario(
         errors.information_weights(),
         spec.settings.elevation_mask_deg,
         systems=orbit_set.systems,
+        system_psi=errors.system_information_weights(),
     )
     sat_only = satellite_only_peb_per_epoch(sat_fim)
     metadata = {

@@ -12,7 +12,9 @@ comes from an exact table lookup, so the kernel takes no trigonometric function.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -361,6 +363,7 @@ def population_objective_reference(
     elevation_mask_deg: float = 10.0,
     haps_mask_deg: float | None = None,
     sat_systems: tuple[str, ...] = (),
+    system_psi: Mapping[str, tuple[float, float]] | None = None,
 ) -> NDArray[np.float64]:
     """Slow per-receiver reference of the average PEB, one configuration at a time.
 
@@ -370,9 +373,15 @@ def population_objective_reference(
     Satellites below ``elevation_mask_deg`` at a receiver are unavailable to it, HAPS below
     ``haps_mask_deg`` (default the same; -90 deg makes every HAPS available). With
     ``sat_systems`` of more than one system, each has its own clock and the HAPS share the
-    reference system's: :func:`hapsmodel.peb.fim_reference_multi` builds the full FIM.
+    reference system's: :func:`hapsmodel.peb.fim_reference_multi` builds the full FIM;
+    ``system_psi`` gives ``(psi_los, psi_nlos)`` of the systems weighted otherwise than
+    ``sat_psi``.
     """
     haps_mask = elevation_mask_deg if haps_mask_deg is None else haps_mask_deg
+    psi_sat: tuple[Any, Any] = sat_psi
+    if system_psi:
+        pairs = [system_psi.get(tag, sat_psi) for tag in sat_systems]
+        psi_sat = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
     multi = len(set(sat_systems)) > 1
     if multi:
         sat_index = [SYSTEMS.index(tag) for tag in sat_systems]
@@ -386,7 +395,7 @@ def population_objective_reference(
                 rx, sky = receivers_ecef_m[r : r + 1], skyline_el_deg[r : r + 1]
                 sat = source_geometry(rx, sky, sat_ecef_m[t], elevation_mask_deg)
                 hap = source_geometry(rx, sky, haps, haps_mask)
-                w = np.concatenate([_weights_of(sat, sat_psi), _weights_of(hap, haps_psi)])
+                w = np.concatenate([_weights_of(sat, psi_sat), _weights_of(hap, haps_psi)])
                 unit = np.concatenate([sat.unit[0], hap.unit[0]])
                 if multi:
                     index = [*sat_index, *[reference] * len(haps)]
@@ -397,7 +406,7 @@ def population_objective_reference(
     return out
 
 
-def _weights_of(geometry: SourceGeometry, psi: tuple[float, float]) -> NDArray[np.float64]:
+def _weights_of(geometry: SourceGeometry, psi: tuple[Any, Any]) -> NDArray[np.float64]:
     """Information weight of each source of one receiver's geometry (0 if unavailable)."""
     los, available = geometry.los[0], geometry.available[0]
     return np.where(available, np.where(los, psi[0], psi[1]), 0.0)

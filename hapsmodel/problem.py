@@ -181,6 +181,7 @@ class PlacementProblem:
             self.elevation_mask_deg,
             unit_weights=unit_weights,
             systems=self.scenario.sat_systems,
+            system_psi=self.errors.system_information_weights(),
         )
 
     @cached_property
@@ -331,6 +332,7 @@ class PlacementProblem:
             self.elevation_mask_deg,
             self.haps_mask_deg,
             scn.sat_systems,
+            self.errors.system_information_weights(),
         )
 
     def gdop(self, population: Population | Sequence[ArrayLike] | ArrayLike) -> Any:

@@ -18,17 +18,17 @@ Localization in Urban Areas" (satellite and HAPS, LOS and NLOS).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import special
 
+from hapsmodel.error_models import GaussianError, GaussianMixtureError
+from hapsmodel.error_models import finite_float as _finite_float
 from hapsmodel.exceptions import ErrorModelError, InvalidInputError
-from hapsmodel.mixture_fisher import mixture_fisher_information
+from hapsmodel.gnss_systems import SYSTEMS
 
 __all__ = [
     "PRESET_NAMES",
@@ -36,220 +36,9 @@ __all__ = [
     "GaussianError",
     "GaussianMixtureError",
     "InformationWeights",
+    "SystemErrors",
     "preset",
 ]
-
-_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
-_WEIGHT_SUM_TOL = 1e-6
-
-
-def _finite_float(value: Any, what: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ErrorModelError(f"{what} must be a real number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ErrorModelError(f"{what} must be finite, got {number}")
-    return number
-
-
-def _positive_std(value: Any, what: str) -> float:
-    std_m = _finite_float(value, what)
-    if std_m <= 0.0:
-        raise ErrorModelError(f"{what} must be > 0 metres, got {std_m}; pass a positive std")
-    return std_m
-
-
-def _as_scalar(values: NDArray[np.float64]) -> Any:
-    """0-d arrays become numpy scalars; other arrays are returned unchanged."""
-    return values[()] if values.ndim == 0 else values
-
-
-@dataclass(frozen=True)
-class GaussianError:
-    """Gaussian pseudorange error N(mean_m, std_m^2), the LOS model.
-
-    Parameters
-    ----------
-    std_m : float
-        Standard deviation, metres (> 0).
-    mean_m : float, optional
-        Mean (bias), metres. Default 0.
-    """
-
-    std_m: float
-    mean_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "std_m", _positive_std(self.std_m, "std_m"))
-        object.__setattr__(self, "mean_m", _finite_float(self.mean_m, "mean_m"))
-
-    @property
-    def variance_m2(self) -> float:
-        """Variance, m^2."""
-        return self.std_m**2
-
-    def log_pdf(self, x_m: ArrayLike) -> Any:
-        """Log-density at errors ``x_m`` (metres), elementwise."""
-        z = (np.asarray(x_m, float) - self.mean_m) / self.std_m
-        return _as_scalar(-0.5 * z * z - math.log(self.std_m) - _HALF_LOG_2PI)
-
-    def pdf(self, x_m: ArrayLike) -> Any:
-        """Density (1/m) at errors ``x_m`` (metres), elementwise."""
-        return np.exp(self.log_pdf(x_m))
-
-    def score(self, x_m: ArrayLike) -> Any:
-        """d/dx log p(x) (1/m) at errors ``x_m`` (metres), elementwise."""
-        return _as_scalar(-(np.asarray(x_m, float) - self.mean_m) / self.variance_m2)
-
-    def fisher_information(self) -> float:
-        """Fisher information for a location parameter, ``1 / std_m**2`` in 1/m^2."""
-        return 1.0 / self.variance_m2
-
-
-def _mixture_arrays(
-    means_m: Any, stds_m: Any, weights: Any
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    arrays = []
-    for name, values in (("means_m", means_m), ("stds_m", stds_m), ("weights", weights)):
-        try:
-            array = np.asarray(values, dtype=float)
-        except (TypeError, ValueError):
-            raise ErrorModelError(f"{name} must be a sequence of numbers, got {values!r}") from None
-        if array.ndim != 1:
-            raise ErrorModelError(
-                f"{name} must be a 1-D sequence (one value per component), got shape {array.shape}"
-            )
-        arrays.append(array)
-    means, stds, weights_ = arrays
-    if not len(means) == len(stds) == len(weights_):
-        raise ErrorModelError(
-            f"means_m, stds_m and weights have lengths {len(means)}, {len(stds)} and "
-            f"{len(weights_)}; give one mean, std and weight per mixture component"
-        )
-    if len(means) == 0:
-        raise ErrorModelError(
-            "a Gaussian mixture needs at least one component; all lists are empty"
-        )
-    return means, stds, weights_
-
-
-def _check_mixture(
-    means: NDArray[np.float64], stds: NDArray[np.float64], weights: NDArray[np.float64]
-) -> None:
-    if not np.all(np.isfinite(means)):
-        raise ErrorModelError(f"means_m must be finite, got {means.tolist()}")
-    bad_std = ~(np.isfinite(stds) & (stds > 0.0))
-    if np.any(bad_std):
-        raise ErrorModelError(
-            f"stds_m must be finite and > 0 metres, got {stds[bad_std][0]} in {stds.tolist()}; "
-            "pass positive standard deviations"
-        )
-    bad_weight = ~(np.isfinite(weights) & (weights >= 0.0))
-    if np.any(bad_weight):
-        raise ErrorModelError(
-            f"weights must be finite and >= 0, got {weights[bad_weight][0]} in {weights.tolist()}"
-        )
-    total = float(weights.sum())
-    if abs(total - 1.0) > _WEIGHT_SUM_TOL:
-        raise ErrorModelError(
-            f"mixture weights sum to {total:.10g}, not 1 (tolerance {_WEIGHT_SUM_TOL:g}); "
-            "normalise them (divide each weight by their sum)"
-        )
-
-
-@dataclass(frozen=True)
-class GaussianMixtureError:
-    """Gaussian-mixture pseudorange error, the NLOS model.
-
-    ``p(x) = sum_k weights[k] * N(x; means_m[k], stds_m[k]**2)``. The fields are stored as
-    tuples of floats, so instances are hashable and compare by value. Weights must sum to 1
-    within 1e-6; computations use them divided by their sum.
-
-    Parameters
-    ----------
-    means_m : sequence of float
-        Component means, metres (finite).
-    stds_m : sequence of float
-        Component standard deviations, metres (finite, > 0).
-    weights : sequence of float
-        Component weights (>= 0, summing to 1).
-    """
-
-    means_m: tuple[float, ...]
-    stds_m: tuple[float, ...]
-    weights: tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        means, stds, weights = _mixture_arrays(self.means_m, self.stds_m, self.weights)
-        _check_mixture(means, stds, weights)
-        object.__setattr__(self, "means_m", tuple(float(v) for v in means))
-        object.__setattr__(self, "stds_m", tuple(float(v) for v in stds))
-        object.__setattr__(self, "weights", tuple(float(v) for v in weights))
-
-    def _params(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        weights = np.array(self.weights)
-        return np.array(self.means_m), np.array(self.stds_m), weights / weights.sum()
-
-    def _component_log_pdf(self, x_m: ArrayLike) -> tuple[NDArray[np.float64], ...]:
-        """Per-component ``log(w_k N_k(x))``, shape (..., K), and ``(x - mu_k) / std_k**2``."""
-        means, stds, weights = self._params()
-        x = np.asarray(x_m, float)[..., None]
-        z = (x - means) / stds
-        with np.errstate(divide="ignore"):
-            log_w = np.log(weights)
-        return log_w - 0.5 * z * z - np.log(stds) - _HALF_LOG_2PI, z / stds
-
-    def log_pdf(self, x_m: ArrayLike) -> Any:
-        """Log-density at errors ``x_m`` (metres), elementwise, by a stable logsumexp."""
-        log_comp, _ = self._component_log_pdf(x_m)
-        return _as_scalar(np.asarray(special.logsumexp(log_comp, axis=-1)))
-
-    def pdf(self, x_m: ArrayLike) -> Any:
-        """Density (1/m) at errors ``x_m`` (metres), elementwise."""
-        return np.exp(self.log_pdf(x_m))
-
-    def score(self, x_m: ArrayLike) -> Any:
-        """d/dx log p(x) (1/m), elementwise.
-
-        Computed as ``-sum_k r_k(x) (x - mu_k) / std_k**2`` with the responsibilities
-        ``r_k = softmax_k(log w_k N_k(x))``, which stays finite far in the tails.
-        """
-        log_comp, z_over_std = self._component_log_pdf(x_m)
-        resp = special.softmax(log_comp, axis=-1)
-        return _as_scalar(-np.sum(resp * z_over_std, axis=-1))
-
-    @property
-    def mean_m(self) -> float:
-        """Mixture mean, metres."""
-        means, _, weights = self._params()
-        return float(weights @ means)
-
-    @property
-    def variance_m2(self) -> float:
-        """Mixture variance ``sum_k w_k (std_k^2 + (mu_k - mean)^2)``, m^2."""
-        means, stds, weights = self._params()
-        return float(weights @ (stds**2 + (means - self.mean_m) ** 2))
-
-    def information_upper_bound(self) -> float:
-        """``sum_k w_k / std_k**2`` (1/m^2), an upper bound of the Fisher information."""
-        _, stds, weights = self._params()
-        return float(weights @ stds**-2)
-
-    def fisher_information(self) -> float:
-        """Fisher information for a location parameter, J = int p'(x)^2 / p(x) dx, in 1/m^2.
-
-        Integrated numerically with a relative accuracy better than 1e-8 (typically 1e-11)
-        and cached per set of parameters; see
-        :func:`hapsmodel.mixture_fisher.mixture_fisher_information`.
-
-        Raises
-        ------
-        ErrorModelError
-            If the quadrature cannot reach that accuracy (not seen for realistic mixtures).
-        """
-        return mixture_fisher_information(self.means_m, self.stds_m, self.weights)
-
 
 _FIELDS = ("sat_los", "sat_nlos", "haps_los", "haps_nlos")
 
@@ -340,8 +129,69 @@ def _as_name(value: Any) -> str:
 
 
 @dataclass(frozen=True)
+class SystemErrors:
+    """Satellite error models of one GNSS system, where they differ from a preset's
+    ``sat_los`` / ``sat_nlos``.
+
+    Parameters
+    ----------
+    system : str
+        One of :data:`hapsmodel.gnss_systems.SYSTEMS`.
+    sat_los : GaussianError
+    sat_nlos : GaussianMixtureError
+    """
+
+    system: str
+    sat_los: GaussianError
+    sat_nlos: GaussianMixtureError
+
+    def __post_init__(self) -> None:
+        if self.system not in SYSTEMS:
+            raise ErrorModelError(
+                f"per-system error models need a system among {', '.join(SYSTEMS)}, got "
+                f"{self.system!r}"
+            )
+        _check_kinds(self, ("sat_los", "sat_nlos"), f"the {self.system} errors")
+
+
+def _check_kinds(owner: Any, names: Sequence[str], what: str) -> None:
+    for field in names:
+        kind = GaussianError if field.endswith("_los") else GaussianMixtureError
+        if not isinstance(getattr(owner, field), kind):
+            raise ErrorModelError(
+                f"{field} of {what} must be a {kind.__name__}, got "
+                f"{type(getattr(owner, field)).__name__}"
+            )
+
+
+def _model_items(key: str, model: GaussianError | GaussianMixtureError) -> dict[str, Any]:
+    """``to_dict`` entries of one model stored under ``key`` (e.g. ``sat_los``)."""
+    if isinstance(model, GaussianError):
+        return {f"{key}_mean_m": model.mean_m, f"{key}_std_m": model.std_m}
+    return {
+        f"{key}_means_m": list(model.means_m),
+        f"{key}_stds_m": list(model.stds_m),
+        f"{key}_weights": list(model.weights),
+    }
+
+
+def _los_from(data: Mapping[str, Any], key: str) -> GaussianError:
+    return GaussianError(
+        std_m=_require(data, f"{key}_std_m"), mean_m=_require(data, f"{key}_mean_m")
+    )
+
+
+def _nlos_from(data: Mapping[str, Any], key: str) -> GaussianMixtureError:
+    return GaussianMixtureError(
+        means_m=_as_list(data, f"{key}_means_m"),
+        stds_m=_as_list(data, f"{key}_stds_m"),
+        weights=_as_list(data, f"{key}_weights"),
+    )
+
+
+@dataclass(frozen=True)
 class ErrorPreset:
-    """Named set of the four pseudorange error models.
+    """Named set of the four pseudorange error models, and optional per-system satellite ones.
 
     Parameters
     ----------
@@ -351,6 +201,11 @@ class ErrorPreset:
         LOS errors of satellites and HAPS.
     sat_nlos, haps_nlos : GaussianMixtureError
         NLOS errors of satellites and HAPS.
+    systems : tuple of SystemErrors
+        Satellite models of the GNSS systems whose errors differ from ``sat_los`` /
+        ``sat_nlos`` (every other system uses those). Entries equal to them are dropped and
+        the rest kept in :data:`~hapsmodel.gnss_systems.SYSTEMS` order, so a preset compares
+        (and stores) the same however it was written.
     """
 
     name: str
@@ -358,16 +213,20 @@ class ErrorPreset:
     sat_nlos: GaussianMixtureError
     haps_los: GaussianError
     haps_nlos: GaussianMixtureError
+    systems: tuple[SystemErrors, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "name", _as_name(self.name))
-        for field in _FIELDS:
-            kind = GaussianError if field.endswith("_los") else GaussianMixtureError
-            if not isinstance(getattr(self, field), kind):
-                raise ErrorModelError(
-                    f"{field} of preset {self.name!r} must be a {kind.__name__}, got "
-                    f"{type(getattr(self, field)).__name__}"
-                )
+        _check_kinds(self, _FIELDS, f"preset {self.name!r}")
+        entries = tuple(self.systems)
+        if not all(isinstance(entry, SystemErrors) for entry in entries):
+            raise ErrorModelError(f"systems of preset {self.name!r} must hold SystemErrors")
+        tags = [entry.system for entry in entries]
+        if len(set(tags)) != len(tags):
+            raise ErrorModelError(f"preset {self.name!r} gives models of a system twice: {tags}")
+        differ = [e for e in entries if (e.sat_los, e.sat_nlos) != (self.sat_los, self.sat_nlos)]
+        ordered = tuple(sorted(differ, key=lambda entry: SYSTEMS.index(entry.system)))
+        object.__setattr__(self, "systems", ordered)
 
     def information_weights(self) -> InformationWeights:
         """psi (1/m^2) of the four models (Fisher information of each error density)."""
@@ -375,18 +234,23 @@ class ErrorPreset:
             **{field: getattr(self, field).fisher_information() for field in _FIELDS}
         )
 
+    def system_information_weights(self) -> dict[str, tuple[float, float]]:
+        """``{system: (psi_los, psi_nlos)}`` (1/m^2) of the systems with their own models."""
+        return {
+            entry.system: (entry.sat_los.fisher_information(), entry.sat_nlos.fisher_information())
+            for entry in self.systems
+        }
+
     def to_dict(self) -> dict[str, Any]:
-        """Flat dict of a str, floats and lists of floats (storable as HDF5 attributes)."""
+        """Flat dict of a str, floats and lists of floats (storable as HDF5 attributes); a
+        system with its own models adds its keys prefixed by its name (``galileo_sat_los_std_m``,
+        ...)."""
         data: dict[str, Any] = {"name": self.name}
-        for field in ("sat_los", "haps_los"):
-            model = getattr(self, field)
-            data[f"{field}_mean_m"] = model.mean_m
-            data[f"{field}_std_m"] = model.std_m
-        for field in ("sat_nlos", "haps_nlos"):
-            model = getattr(self, field)
-            data[f"{field}_means_m"] = list(model.means_m)
-            data[f"{field}_stds_m"] = list(model.stds_m)
-            data[f"{field}_weights"] = list(model.weights)
+        for field in ("sat_los", "haps_los", "sat_nlos", "haps_nlos"):
+            data |= _model_items(field, getattr(self, field))
+        for entry in self.systems:
+            for field in ("sat_los", "sat_nlos"):
+                data |= _model_items(f"{entry.system}_{field}", getattr(entry, field))
         return data
 
     @classmethod
@@ -398,18 +262,16 @@ class ErrorPreset:
         ErrorModelError
             If a key is missing or a value is invalid.
         """
-        models: dict[str, Any] = {}
-        for field in ("sat_los", "haps_los"):
-            models[field] = GaussianError(
-                std_m=_require(data, f"{field}_std_m"), mean_m=_require(data, f"{field}_mean_m")
-            )
-        for field in ("sat_nlos", "haps_nlos"):
-            models[field] = GaussianMixtureError(
-                means_m=_as_list(data, f"{field}_means_m"),
-                stds_m=_as_list(data, f"{field}_stds_m"),
-                weights=_as_list(data, f"{field}_weights"),
-            )
-        return cls(name=_as_name(_require(data, "name")), **models)
+        models: dict[str, Any] = {
+            field: _los_from(data, field) for field in ("sat_los", "haps_los")
+        }
+        models |= {field: _nlos_from(data, field) for field in ("sat_nlos", "haps_nlos")}
+        systems = tuple(
+            SystemErrors(s, _los_from(data, f"{s}_sat_los"), _nlos_from(data, f"{s}_sat_nlos"))
+            for s in SYSTEMS
+            if f"{s}_sat_los_std_m" in data
+        )
+        return cls(name=_as_name(_require(data, "name")), **models, systems=systems)
 
 
 def _table_preset(

@@ -15,10 +15,16 @@ import pytest
 from hapsmodel import geodesy, orbits, peb
 from hapsmodel.build import _of_systems
 from hapsmodel.constellations import WALKER_CONSTELLATIONS, nominal_positions
-from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.exceptions import DataFileError, ErrorModelError, InvalidInputError
 from hapsmodel.gnss_systems import SYSTEMS, reference_system, system_of_name
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.ranging import preset
+from hapsmodel.ranging import (
+    ErrorPreset,
+    GaussianError,
+    GaussianMixtureError,
+    SystemErrors,
+    preset,
+)
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import reduced_terms, satellite_fim, satellite_only_peb_per_epoch
 from hapsmodel.spec import BuildSpec, load_spec
@@ -400,3 +406,56 @@ def test_build_from_a_mixed_tle_file(shared_data: Path, tmp_path: Path) -> None:
     assert np.any(both.sat_only_peb_m < gps_only.sat_only_peb_m)
     with pytest.raises(DataFileError, match="has no beidou satellite"):
         build_scenario(dataclasses.replace(spec, systems=("gps", "beidou")))
+
+
+# ----------------------------------------------------------------------------- per-system errors
+
+
+def _galileo_preset(los_std_m: float = 6.0) -> ErrorPreset:
+    """Baseline with Galileo LOS std 6 m (instead of 10) and a narrower NLOS mixture."""
+    base = preset("baseline")
+    nlos = GaussianMixtureError((15.0, 30.0, 90.0), (10.0, 15.0, 40.0), (0.5, 0.4, 0.1))
+    galileo = SystemErrors("galileo", GaussianError(los_std_m), nlos)
+    return dataclasses.replace(base, name="galileo_better", systems=(galileo,))
+
+
+def test_per_system_presets_store_only_what_differs() -> None:
+    base = preset("baseline")
+    same = SystemErrors("beidou", base.sat_los, base.sat_nlos)
+    assert dataclasses.replace(base, systems=(same,)) == base  # an equal entry is dropped
+    assert base.to_dict() == ErrorPreset.from_dict(base.to_dict()).to_dict()
+    assert not any(key.startswith(SYSTEMS) for key in base.to_dict())
+    better = _galileo_preset()
+    data = better.to_dict()
+    assert data["galileo_sat_los_std_m"] == 6.0 and "beidou_sat_los_std_m" not in data
+    assert ErrorPreset.from_dict(data) == better
+    assert better.system_information_weights()["galileo"][0] == pytest.approx(1 / 36)
+    assert better.information_weights() == base.information_weights()
+    with pytest.raises(ErrorModelError, match="system among gps, galileo"):
+        SystemErrors("compass", base.sat_los, base.sat_nlos)
+    with pytest.raises(ErrorModelError, match="models of a system twice"):
+        dataclasses.replace(base, systems=better.systems * 2)
+
+
+def test_per_system_presets_in_the_fim_and_the_file(demo: Scenario, tmp_path: Path) -> None:
+    scn = dataclasses.replace(_with_galileo(demo), errors=_galileo_preset())
+    scn.save(tmp_path / "g.h5")
+    with h5py.File(tmp_path / "g.h5", "r") as h5:
+        attrs = h5["/errors"].attrs
+        assert float(attrs["galileo_sat_los_std_m"]) == 6.0
+        assert float(attrs["psi_galileo_sat_los_per_m2"]) == pytest.approx(1 / 36)
+        assert "beidou_sat_los_std_m" not in attrs
+    back = Scenario.load(tmp_path / "g.h5")
+    assert back.errors == scn.errors
+    with h5py.File(tmp_path / "g.h5", "r+") as h5:
+        h5["/errors"].attrs["psi_galileo_sat_los_per_m2"] = 0.5
+    with pytest.raises(DataFileError, match="psi_galileo_sat_los_per_m2"):
+        Scenario.load(tmp_path / "g.h5")
+    epoch = [int(demo.worst_epochs[0])]
+    prob = PlacementProblem(scn, snapshots=epoch)
+    configuration = prob.haps_at([0.0, 120.0, 240.0], [40.0, 50.0, 60.0], [20e3, 20e3, 20e3])
+    fast = prob.avg_peb([configuration, configuration[:0]])
+    reference = prob.avg_peb_reference([configuration, configuration[:0]])
+    np.testing.assert_allclose(fast, reference, rtol=1e-9)
+    plain = PlacementProblem(scn, errors="baseline", snapshots=epoch).avg_peb(configuration)
+    assert fast[0] < plain[0]  # better Galileo ranging, a smaller bound

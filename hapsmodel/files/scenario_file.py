@@ -41,6 +41,7 @@ from hapsmodel.files.scenario_schema import (
     DATASETS,
     ERROR_ATTRS,
     KIND_TEXT,
+    SYSTEM_PREFIXES,
     Content,
     DatasetSpec,
     check_content,
@@ -212,7 +213,17 @@ def _attr_value(value: Any) -> Any:
 
 
 def _errors_attrs(errors: ErrorPreset) -> dict[str, Any]:
-    return errors.to_dict() | errors.information_weights().to_dict()
+    """The /errors attributes: the preset, its four psi, and the psi of every system with its
+    own models (``psi_galileo_sat_los_per_m2``, ...; none for a preset without)."""
+    return errors.to_dict() | errors.information_weights().to_dict() | _system_psi(errors)
+
+
+def _system_psi(errors: ErrorPreset) -> dict[str, float]:
+    return {
+        f"psi_{system}_sat_{kind}_per_m2": psi_per_m2
+        for system, pair in errors.system_information_weights().items()
+        for kind, psi_per_m2 in zip(("los", "nlos"), pair, strict=True)
+    }
 
 
 # --------------------------------------------------------------------------- scenario: read
@@ -283,7 +294,8 @@ def _read_array(h5: h5py.File, spec: DatasetSpec) -> NDArray[Any]:
 
 
 def _read_errors(group: h5py.Group) -> ErrorPreset:
-    attrs = {name: decoded(attr(group, name)) for name in ERROR_ATTRS}
+    names = [*ERROR_ATTRS, *(name for name in group.attrs if name.startswith(SYSTEM_PREFIXES))]
+    attrs = {name: decoded(attr(group, name)) for name in names}
     try:
         errors = ErrorPreset.from_dict(attrs)
         stored = InformationWeights.from_dict(attrs).to_dict()
@@ -291,13 +303,27 @@ def _read_errors(group: h5py.Group) -> ErrorPreset:
         raise FormatError(
             f"the attributes of /errors are not a valid error model: {err}"
         ) from None
-    for name, psi_per_m2 in errors.information_weights().to_dict().items():
+    stored |= {name: _psi_attr(name, attrs[name]) for name in attrs if name not in stored}
+    expected = errors.information_weights().to_dict() | _system_psi(errors)
+    for name, psi_per_m2 in expected.items():
+        if name not in stored:
+            raise FormatError(f"attribute `{name}` of /errors is missing")
         if not math.isclose(stored[name], psi_per_m2, rel_tol=PSI_RTOL):
             raise FormatError(
                 f"attribute `{name}` of /errors is {stored[name]:.9g} but the stored error "
                 f"model gives {psi_per_m2:.9g}"
             )
     return errors
+
+
+def _psi_attr(name: str, value: Any) -> Any:
+    """A stored system psi as a float (a model parameter is returned unchanged)."""
+    if not name.startswith("psi_"):
+        return value
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise FormatError(f"attribute `{name}` of /errors is {value!r}, not a number") from None
 
 
 def _fields_of(content: Content) -> dict[str, Any]:

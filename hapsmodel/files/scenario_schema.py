@@ -26,6 +26,7 @@ __all__ = [
     "DATASETS",
     "ERROR_ATTRS",
     "KIND_TEXT",
+    "SYSTEM_PREFIXES",
     "Content",
     "DatasetSpec",
     "check_content",
@@ -59,6 +60,11 @@ ERROR_ATTRS = (
     "psi_haps_nlos_per_m2",
 )
 """Attributes of ``/errors`` (ErrorPreset.to_dict() and InformationWeights.to_dict() keys)."""
+
+SYSTEM_PREFIXES = tuple(
+    prefix for system in SYSTEMS for prefix in (f"{system}_sat_", f"psi_{system}_sat_")
+)
+"""Prefixes of the optional /errors attributes of a system with its own satellite models."""
 
 
 @dataclass(frozen=True)
