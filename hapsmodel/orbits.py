@@ -244,7 +244,8 @@ def _tle_systems(records: list[TleRecord], system: str, path: Path) -> tuple[str
                 f"TLE file {path}: cannot tell the GNSS system of satellite {name!r} from its "
                 "name (CelesTrak names such as 'GPS BIIR-2 (PRN 13)', 'GSAT0101 (PRN E11)', "
                 "'BEIDOU-3 M1 (C19)', 'COSMOS 2425 (GLONASS)' are recognised); rename it, or "
-                'take the whole file as one system with tle_system = "gps" in [orbits]'
+                'take the whole file as one system with tle_system = "gps" in [orbits] '
+                "(--tle-system gps)"
             )
         systems.append(found)
     return tuple(systems)

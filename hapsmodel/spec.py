@@ -95,7 +95,8 @@ _OPTIONS = {
     for name in (
         "name buildings height_field height_unit base_field base_unit osm synthetic center seed "
         "city_extent_m receivers grid_spacing_m receiver_extent_m antenna_height_m sites tle "
-        "nominal_gps systems start errors skyline_threshold_deg skyline_sub_azimuths structures"
+        "nominal_gps systems tle_system start errors skyline_threshold_deg skyline_sub_azimuths "
+        "structures"
     ).split()
 } | {"n_worst": "--worst", "meshes": "--mesh"}
 

@@ -284,8 +284,9 @@ def test_tle_systems_by_name_and_build_selection(shared_data: Path, tmp_path: Pa
     with pytest.raises(DataFileError, match="has no glonass satellite"):
         _of_systems(auto, dataclasses.replace(spec, systems=("gps", "glonass")))
     bad = _renamed_tle(shared_data, tmp_path, ["GPS BIIR-2 (PRN 13)", "MYSTERY 1"])
-    with pytest.raises(DataFileError, match=r"'MYSTERY 1'.*tle_system = \"gps\""):
+    with pytest.raises(DataFileError, match=r"'MYSTERY 1'.*tle_system = \"gps\".*--tle-system"):
         orbits.tle_positions(bad, ep, "auto")
+    assert orbits.tle_positions(bad, ep, "glonass").systems == ("glonass", "glonass")
 
 
 def test_reference_system() -> None:
@@ -351,6 +352,14 @@ def test_cli_systems_option_refuses_a_bad_value(tmp_path: Path) -> None:
     assert run.returncode == 2
     assert "unknown GNSS system 'compass'" in run.stderr and "Traceback" not in run.stderr
     assert not (tmp_path / "x.h5").exists()
+    run = subprocess.run(
+        [sys.executable, "-m", "hapsmodel", "build", "--synthetic", "manhattan_like",
+         "--center", "40.7,-74.0", "--tle", "x.txt", "--tle-system", "sbas",
+         "-o", str(tmp_path / "x.h5")],
+        capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert run.returncode == 2 and "'sbas' is not one of 'auto', 'gps'" in run.stderr
 
 
 # ----------------------------------------------------------------------------- builds

@@ -118,6 +118,12 @@ _BUILD_OPTIONS = [
         help="TLE file (systems told from the satellite names).",
     ),
     click.option(
+        "--tle-system",
+        type=click.Choice(["auto", *SYSTEMS]),
+        help="System of the TLE file's satellites: auto (from their names, the default) or "
+        "one system for the whole file.",
+    ),
+    click.option(
         "--nominal-gps",
         is_flag=True,
         default=None,
