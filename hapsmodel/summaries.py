@@ -56,6 +56,10 @@ def scenario_summary(scn: Scenario) -> dict[str, Any]:
         },
         "center_lla": [float(x) for x in scn.center_lla],
         "satellites": len(scn.sat_names),
+        "satellite_systems": {
+            system: scn.sat_systems.count(system)
+            for system in dict.fromkeys(scn.sat_systems)
+        },
         "orbit_source": scn.metadata.get("orbit_source", ""),
         "epochs": {
             "count": int(scn.epochs_unix_s.size),
@@ -114,6 +118,13 @@ def _structure_line(s: dict[str, int]) -> list[str]:
     ]
 
 
+def _by_system(counts: dict[str, int]) -> str:
+    """``": gps 24, galileo 24"`` for several systems, nothing for one."""
+    if len(counts) < 2:
+        return ""
+    return ": " + ", ".join(f"{system} {count}" for system, count in counts.items())
+
+
 def format_scenario_summary(s: dict[str, Any]) -> str:
     """The text ``hapsmodel info`` prints for a :func:`scenario_summary`."""
     lat, lon, h = s["center_lla"]
@@ -130,7 +141,8 @@ def format_scenario_summary(s: dict[str, Any]) -> str:
         f"mean skyline  {s['mean_skyline_el_deg']['all']:.1f} deg all, "
         f"{s['mean_skyline_el_deg']['roi']:.1f} deg ROI",
         f"center        {lat:.6f} N, {lon:.6f} E, {h:.1f} m",
-        f"satellites    {s['satellites']} ({s['orbit_source']})",
+        f"satellites    {s['satellites']}{_by_system(s['satellite_systems'])} "
+        f"({s['orbit_source']})",
         f"epochs        {s['epochs']['count']} from {s['epochs']['start_utc']} every "
         f"{s['epochs']['step_s']:g} s",
         f"errors        {s['errors']}",

@@ -28,6 +28,7 @@ from hapsmodel.ranging import (
 from hapsmodel.scenario import Scenario
 from hapsmodel.snapshots import reduced_terms, satellite_fim, satellite_only_peb_per_epoch
 from hapsmodel.spec import BuildSpec, load_spec
+from hapsmodel.summaries import format_scenario_summary, scenario_summary
 
 START = "2025-11-21T00:00Z"
 WALL_STREET = (40.7063, -74.0093, 10.0)
@@ -302,6 +303,10 @@ def test_schema_round_trip_and_v2_upgrade(demo: Scenario, tmp_path: Path) -> Non
     scn.save(tmp_path / "multi.h5")
     back = Scenario.load(tmp_path / "multi.h5")
     assert back.sat_systems == ("gps",) * 24 + ("galileo",) * 24
+    summary = scenario_summary(back)
+    assert summary["satellite_systems"] == {"gps": 24, "galileo": 24}
+    assert "satellites    48: gps 24, galileo 24 (" in format_scenario_summary(summary)
+    assert "satellites    24 (" in format_scenario_summary(scenario_summary(demo))
     assert np.array_equal(back.sat_ecef_m, scn.sat_ecef_m)
     with h5py.File(tmp_path / "multi.h5", "r") as h5:
         assert int(h5.attrs["schema_version"]) == 3
