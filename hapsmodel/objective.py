@@ -12,14 +12,17 @@ comes from an exact table lookup, so the kernel takes no trigonometric function.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel import geodesy
-from hapsmodel.peb import SatelliteFim, peb_reference, snapshot_mean
+from hapsmodel.gnss_systems import SYSTEMS, reference_system
+from hapsmodel.peb import SatelliteFim, fim_reference_multi, peb_reference, snapshot_mean
 from hapsmodel.sources import SourceGeometry, source_geometry
 
 __all__ = [
@@ -359,6 +362,8 @@ def population_objective_reference(
     configurations: list[NDArray],
     elevation_mask_deg: float = 10.0,
     haps_mask_deg: float | None = None,
+    sat_systems: tuple[str, ...] = (),
+    system_psi: Mapping[str, tuple[float, float]] | None = None,
 ) -> NDArray[np.float64]:
     """Slow per-receiver reference of the average PEB, one configuration at a time.
 
@@ -366,9 +371,21 @@ def population_objective_reference(
     :func:`hapsmodel.sources.source_geometry` (az/el from geodesy, LOS from the mask) and
     calls :func:`hapsmodel.peb.peb_reference` (``np.linalg.inv``) on that receiver alone.
     Satellites below ``elevation_mask_deg`` at a receiver are unavailable to it, HAPS below
-    ``haps_mask_deg`` (default the same; -90 deg makes every HAPS available).
+    ``haps_mask_deg`` (default the same; -90 deg makes every HAPS available). With
+    ``sat_systems`` of more than one system, each has its own clock and the HAPS share the
+    reference system's: :func:`hapsmodel.peb.fim_reference_multi` builds the full FIM;
+    ``system_psi`` gives ``(psi_los, psi_nlos)`` of the systems weighted otherwise than
+    ``sat_psi``.
     """
     haps_mask = elevation_mask_deg if haps_mask_deg is None else haps_mask_deg
+    psi_sat: tuple[Any, Any] = sat_psi
+    if system_psi:
+        pairs = [system_psi.get(tag, sat_psi) for tag in sat_systems]
+        psi_sat = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
+    multi = len(set(sat_systems)) > 1
+    if multi:
+        sat_index = [SYSTEMS.index(tag) for tag in sat_systems]
+        reference = SYSTEMS.index(reference_system(sat_systems))
     out = np.empty(len(configurations))
     for i, config in enumerate(configurations):
         haps = np.asarray(config, float).reshape(-1, 3)
@@ -378,14 +395,18 @@ def population_objective_reference(
                 rx, sky = receivers_ecef_m[r : r + 1], skyline_el_deg[r : r + 1]
                 sat = source_geometry(rx, sky, sat_ecef_m[t], elevation_mask_deg)
                 hap = source_geometry(rx, sky, haps, haps_mask)
-                w = np.concatenate([_weights_of(sat, sat_psi), _weights_of(hap, haps_psi)])
+                w = np.concatenate([_weights_of(sat, psi_sat), _weights_of(hap, haps_psi)])
                 unit = np.concatenate([sat.unit[0], hap.unit[0]])
-                values.append(peb_reference(unit, w))
+                if multi:
+                    index = [*sat_index, *[reference] * len(haps)]
+                    values.append(fim_reference_multi(unit, w, index, len(SYSTEMS)))
+                else:
+                    values.append(peb_reference(unit, w))
         out[i] = np.mean(values)
     return out
 
 
-def _weights_of(geometry: SourceGeometry, psi: tuple[float, float]) -> NDArray[np.float64]:
+def _weights_of(geometry: SourceGeometry, psi: tuple[Any, Any]) -> NDArray[np.float64]:
     """Information weight of each source of one receiver's geometry (0 if unavailable)."""
     los, available = geometry.los[0], geometry.available[0]
     return np.where(available, np.where(los, psi[0], psi[1]), 0.0)
