@@ -21,7 +21,7 @@ the same kernel as before. Otherwise the value is built in three layers, innermo
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,8 +31,9 @@ from hapsmodel.epoch_values import METRICS, snapshot_means
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.validation import one_of, real_number, whole_number
 
-if TYPE_CHECKING:  # pragma: no cover
-    from hapsmodel.problem import PlacementProblem
+PlacementProblem = Any
+"""A :class:`hapsmodel.problem.PlacementProblem` (which imports this module, so it is not
+imported here)."""
 
 __all__ = ["OUTAGES", "Drift", "ObjectiveSpec", "objective_values", "robustness"]
 
