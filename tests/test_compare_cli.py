@@ -302,7 +302,12 @@ def test_the_plan_gives_each_solver_the_options_it_takes(demo: Scenario) -> None
 def test_without_a_satellite_only_peb_the_reference_comes_from_the_fronts(demo: Scenario) -> None:
     # 6 satellites leave receiver-snapshots with fewer than 4 above the mask: the satellites
     # alone have an infinite average PEB, and so has a 1-HAPS configuration
-    few = dataclasses.replace(demo, sat_ecef_m=demo.sat_ecef_m[:, :6], sat_names=demo.sat_names[:6])
+    few = dataclasses.replace(
+        demo,
+        sat_ecef_m=demo.sat_ecef_m[:, :6],
+        sat_names=demo.sat_names[:6],
+        sat_systems=demo.sat_systems[:6],
+    )
     prob = PlacementProblem(few, n_haps=(1, 4))
     outcomes = [
         CellOutcome("few", "baseline", "asdnsga2", None, seed, prob,
