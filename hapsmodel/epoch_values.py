@@ -31,10 +31,9 @@ _FASTMATH = {"nsz", "arcp", "contract"}  # as the other kernels: no reassociatio
 @numba.njit(inline="always", fastmath=_FASTMATH)
 def _bound(t: tuple, ux: float, uy: float, uz: float, metric: int) -> float:  # pragma: no cover
     """The metric's bound (metres) of one FIM given by its 10 terms; +inf when singular."""
-    regular, trace_adj, k00, k11, k22, k01, k02, k12, det = schur_parts(t)
+    regular, c, trace_adj, k00, k11, k22, k01, k02, k12, det = schur_parts(t)
     if not regular:
         return np.inf
-    c = t[9]
     if metric == 0:
         return np.sqrt(c * trace_adj / det)
     up = k00 * ux * ux + k11 * uy * uy + k22 * uz * uz

@@ -364,6 +364,7 @@ def population_objective_reference(
     haps_mask_deg: float | None = None,
     sat_systems: tuple[str, ...] = (),
     system_psi: Mapping[str, tuple[float, float]] | None = None,
+    haps_clock: str = "gps",
 ) -> NDArray[np.float64]:
     """Slow per-receiver reference of the average PEB, one configuration at a time.
 
@@ -375,17 +376,18 @@ def population_objective_reference(
     ``sat_systems`` of more than one system, each has its own clock and the HAPS share the
     reference system's: :func:`hapsmodel.peb.fim_reference_multi` builds the full FIM;
     ``system_psi`` gives ``(psi_los, psi_nlos)`` of the systems weighted otherwise than
-    ``sat_psi``.
+    ``sat_psi``. With ``haps_clock="own"`` the HAPS have a clock of their own as well.
     """
     haps_mask = elevation_mask_deg if haps_mask_deg is None else haps_mask_deg
     psi_sat: tuple[Any, Any] = sat_psi
     if system_psi:
         pairs = [system_psi.get(tag, sat_psi) for tag in sat_systems]
         psi_sat = (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
-    multi = len(set(sat_systems)) > 1
+    tags = tuple(sat_systems) or ("gps",) * sat_ecef_m.shape[1]
+    multi = len(set(tags)) > 1 or haps_clock == "own"
     if multi:
-        sat_index = [SYSTEMS.index(tag) for tag in sat_systems]
-        reference = SYSTEMS.index(reference_system(sat_systems))
+        sat_index = [SYSTEMS.index(tag) for tag in tags]
+        reference = SYSTEMS.index(reference_system(tags)) if haps_clock == "gps" else len(SYSTEMS)
     out = np.empty(len(configurations))
     for i, config in enumerate(configurations):
         haps = np.asarray(config, float).reshape(-1, 3)
@@ -399,7 +401,7 @@ def population_objective_reference(
                 unit = np.concatenate([sat.unit[0], hap.unit[0]])
                 if multi:
                     index = [*sat_index, *[reference] * len(haps)]
-                    values.append(fim_reference_multi(unit, w, index, len(SYSTEMS)))
+                    values.append(fim_reference_multi(unit, w, index, len(SYSTEMS) + 1))
                 else:
                     values.append(peb_reference(unit, w))
         out[i] = np.mean(values)

@@ -1,4 +1,5 @@
-"""Position error bound (PEB) and GDOP: a plain numpy reference and a fast batched kernel.
+"""Position error bound (PEB) and GDOP: a fast batched kernel (and, re-exported from
+:mod:`hapsmodel.peb_reference`, the plain numpy reference it is tested against).
 
 The state is ``theta = [x, y, z, c*b]``: receiver position plus one clock bias common to all
 sources. Every available source ``k`` adds ``psi_k * h_k h_k^T`` to the Fisher information
@@ -29,6 +30,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.peb_reference import (
+    RCOND,
+    fim_reference,
+    fim_reference_multi,
+    gdop_reference,
+    peb_reference,
+    population_reference,
+)
 
 __all__ = [
     "FIM_TERMS",
@@ -50,130 +59,11 @@ __all__ = [
 FIM_TERMS = ("a00", "a01", "a02", "a11", "a12", "a22", "b0", "b1", "b2", "c")
 """Names of the 10 distinct FIM entries carried by the fast kernel, in storage order."""
 
-RCOND = 1e-12
-"""A FIM with condition number above 1 / RCOND is singular (PEB = GDOP = +inf)."""
-
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _FASTMATH = {"nsz", "arcp", "contract"}
 """No 'nnan'/'ninf' (+inf is a real result) and no 'reassoc': with it, a loop's vectorized
 body and LLVM's scalar fallback round differently, and which one runs depends on run-time
 overlap checks of heap addresses (see :func:`snapshot_mean`)."""
-
-
-# ----------------------------------------------------------------------------- reference
-
-
-def fim_reference(unit_vectors: ArrayLike, weights: ArrayLike) -> NDArray[np.float64]:
-    """The 4x4 FIM ``sum_k psi_k h_k h_k^T``, by the definition.
-
-    Parameters
-    ----------
-    unit_vectors : array_like, shape (..., K, 3)
-        Unit line-of-sight vectors of K sources.
-    weights : array_like, shape (..., K)
-        Information weights psi (1/m^2); 0 for an unavailable source.
-
-    Returns
-    -------
-    ndarray, shape (..., 4, 4)
-    """
-    u = np.asarray(unit_vectors, float)
-    w = np.asarray(weights, float)
-    h = np.concatenate([u, np.ones((*u.shape[:-1], 1))], axis=-1)
-    return np.swapaxes(h * w[..., None], -1, -2) @ h  # H^T diag(psi) H
-
-
-def fim_reference_multi(
-    unit_vectors: ArrayLike, weights: ArrayLike, system_index: ArrayLike, n_systems: int
-) -> NDArray[np.float64]:
-    """3D PEB (metres) with one clock unknown per GNSS system, by the full FIM and
-    ``np.linalg.inv``; +inf where it is singular.
-
-    The state is ``[x, y, z, cb_0 .. cb_{k-1}]`` and source ``j`` of system ``s`` has
-    ``h_j = [u_j, e_s]``. A clock with no available source (``c_s = 0``) is unobservable and
-    its row and column are dropped (its sources add nothing). The multi-clock counterpart of
-    :func:`peb_reference`, for tests of the reduced terms of
-    :func:`hapsmodel.snapshots.reduced_terms`.
-
-    Parameters
-    ----------
-    unit_vectors : array_like, shape (..., K, 3)
-    weights : array_like, shape (..., K)
-        Information weights (1/m^2), 0 for an unavailable source.
-    system_index : array_like of int, shape (K,)
-        Clock (system) of every source, in ``0 .. n_systems - 1``.
-    n_systems : int
-        Number of clocks k.
-
-    Returns
-    -------
-    ndarray, shape (...)
-    """
-    u = np.asarray(unit_vectors, float)
-    w = np.asarray(weights, float)
-    clocks = np.eye(int(n_systems))[np.asarray(system_index, np.intp)]  # (K, k)
-    h = np.concatenate([u, np.broadcast_to(clocks, (*u.shape[:-1], clocks.shape[1]))], axis=-1)
-    fim = (np.swapaxes(h * w[..., None], -1, -2) @ h).reshape((-1, *h.shape[-1:] * 2))
-    out = np.full(fim.shape[0], np.inf)
-    for n, full in enumerate(fim):
-        keep = np.r_[np.ones(3, bool), np.diag(full)[3:] > 0.0]
-        matrix = full[np.ix_(keep, keep)]
-        eig = np.linalg.eigvalsh(matrix)
-        if eig[0] > RCOND * eig[-1]:
-            out[n] = np.trace(np.linalg.inv(matrix)[:3, :3])
-    return np.sqrt(out).reshape(u.shape[:-2])
-
-
-def _trace_of_inverse_reference(fim: NDArray[np.float64], block: int) -> NDArray[np.float64]:
-    flat = fim.reshape((-1, 4, 4))
-    out = np.full(flat.shape[0], np.inf)
-    if flat.shape[0]:
-        eig = np.linalg.eigvalsh(flat)  # ascending; the FIM is symmetric positive semidefinite
-        regular = eig[:, 0] > RCOND * eig[:, -1]  # condition number below 1 / RCOND
-        inv = np.linalg.inv(flat[regular])
-        out[regular] = np.trace(inv[:, :block, :block], axis1=1, axis2=2)
-    return np.sqrt(out).reshape(fim.shape[:-2])
-
-
-def peb_reference(unit_vectors: ArrayLike, weights: ArrayLike) -> NDArray[np.float64]:
-    """3D PEB (metres) by ``np.linalg.inv`` of the full FIM; +inf where it is singular.
-
-    Shapes as in :func:`fim_reference`; returns shape ``(...)``.
-    """
-    return _trace_of_inverse_reference(fim_reference(unit_vectors, weights), 3)
-
-
-def gdop_reference(unit_vectors: ArrayLike, available: ArrayLike) -> NDArray[np.float64]:
-    """GDOP of the available sources (unit weights) by ``np.linalg.inv``; +inf if singular."""
-    weights = np.asarray(available, bool).astype(float)
-    return _trace_of_inverse_reference(fim_reference(unit_vectors, weights), 4)
-
-
-def population_reference(
-    sat_unit: ArrayLike,
-    sat_weight: ArrayLike,
-    haps_unit: ArrayLike,
-    haps_weight: ArrayLike,
-    quantity: str = "peb",
-) -> NDArray[np.float64]:
-    """Per-receiver PEB (or GDOP) of a population by the reference, shape (P, T, R).
-
-    Arguments are those of :meth:`SatelliteFim.from_geometry` and :func:`population_peb`; the
-    satellites and HAPS are simply concatenated as sources. For ``quantity="gdop"`` the
-    weights are read as availability (non-zero = available).
-    """
-    su, sw = np.asarray(sat_unit, float), np.asarray(sat_weight, float)
-    hu, hw = np.asarray(haps_unit, float), np.asarray(haps_weight, float)
-    n_pop, n_t = hu.shape[0], su.shape[0]
-    hu_b = np.broadcast_to(
-        np.swapaxes(hu, 1, 2)[:, None], (n_pop, n_t, *hu.shape[2:3], hu.shape[1], 3)
-    )
-    hw_b = np.broadcast_to(np.swapaxes(hw, 1, 2)[:, None], (n_pop, n_t, hw.shape[2], hw.shape[1]))
-    units = np.concatenate([np.broadcast_to(su, (n_pop, *su.shape)), hu_b], axis=-2)
-    weights = np.concatenate([np.broadcast_to(sw, (n_pop, *sw.shape)), hw_b], axis=-1)
-    if quantity == "gdop":
-        return gdop_reference(units, weights != 0)
-    return peb_reference(units, weights)
 
 
 # ----------------------------------------------------------------------------- fast kernel
@@ -288,21 +178,43 @@ def _regular(c: float, trace_m: float, trace_adj: float, det: float) -> bool:
 
 @numba.njit(inline="always", fastmath=_FASTMATH)
 def schur_parts(t: tuple) -> tuple:
-    """``(regular, trace(adj M), k00, k11, k22, k01, k02, k12, det M)`` of the FIM with the 10
-    terms ``t``: the condition test and the adjugate of ``M = c A - b b^T`` (its upper
-    triangle), from which ``P = c adj(M) / det(M)`` is the position block of the inverse."""
-    trace_m, k00, k11, k22, k01, k02, k12, det = _schur(t)
+    """``(regular, c, trace(adj M), k00, k11, k22, k01, k02, k12, det M)`` of the FIM with the
+    10 terms ``t``: the condition test, the clock weight used (see :func:`_observed_clock`) and
+    the adjugate of ``M = c A - b b^T`` (its upper triangle), from which
+    ``P = c adj(M) / det(M)`` is the position block of the inverse."""
+    c = _observed_clock(t[9])
+    trace_m, k00, k11, k22, k01, k02, k12, det = _schur(_with_clock(t, c))
     trace_adj = k00 + k11 + k22
-    regular = _regular(t[9], trace_m, trace_adj, det)
-    return regular, trace_adj, k00, k11, k22, k01, k02, k12, det
+    regular = _regular(c, trace_m, trace_adj, det)
+    return regular, c, trace_adj, k00, k11, k22, k01, k02, k12, det
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
+def _observed_clock(c: float) -> float:
+    """The clock weight the PEB uses: ``c``, or 1 when no source observes the clock.
+
+    ``c = 0`` means ``b = 0`` too (both sum the same sources), so ``M = c A - b b^T`` would
+    vanish; with 1 instead, ``M = A`` and the PEB is that of the position alone,
+    ``sqrt(trace(A^-1))``. That is the case of a multi-system receiver whose clock-keeping
+    system has no satellite (the other clocks already eliminated into ``A``) and of satellites
+    alone when the HAPS keep their own clock; with one system it means no source at all, and
+    ``A = 0`` stays singular. For ``c > 0`` the value is ``c``, bit for bit.
+    """
+    return c if c > 0.0 else 1.0
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
+def _with_clock(t: tuple, c: float) -> tuple:
+    return (t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], c)
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH)
 def _peb_value(t: tuple) -> float:
-    trace_m, k00, k11, k22, _, _, _, det = _schur(t)
+    c = _observed_clock(t[9])
+    trace_m, k00, k11, k22, _, _, _, det = _schur(_with_clock(t, c))
     trace_adj = k00 + k11 + k22
-    value = np.sqrt(t[9] * trace_adj / det)
-    return value if _regular(t[9], trace_m, trace_adj, det) else np.inf  # branch-free select
+    value = np.sqrt(c * trace_adj / det)
+    return value if _regular(c, trace_m, trace_adj, det) else np.inf  # branch-free select
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH)

@@ -36,7 +36,12 @@ from hapsmodel.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.region import Region
 from hapsmodel.robust_objective import ObjectiveSpec, objective_values
 from hapsmodel.scenario import Scenario
-from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
+from hapsmodel.snapshots import (
+    HAPS_CLOCKS,
+    satellite_fim,
+    satellite_only_peb_per_epoch,
+    select_worst_epochs,
+)
 from hapsmodel.validation import one_of
 
 __all__ = ["HAPS_AVAILABILITY", "Elite", "Evaluation", "PlacementProblem", "Population"]
@@ -77,6 +82,10 @@ class PlacementProblem:
         still per receiver from its skyline). ``"receiver"``: only where it is above the mask
         seen from that receiver (a HAPS near the cone's boundary drops out for part of the
         ROI). Satellites always use the per-receiver mask.
+    haps_clock : "gps" or "own"
+        The HAPS' time scale: ``"gps"`` (the default) shares the clock of the scenario's
+        reference system (GPS when present); ``"own"`` gives them a clock unknown of their
+        own, so their ranges fix position only relative to each other (docs/physics.md).
     """
 
     scenario: Scenario
@@ -86,6 +95,7 @@ class PlacementProblem:
     threshold_m: float | None = None
     haps_availability: str = "center"
     objective: ObjectiveSpec = field(default_factory=ObjectiveSpec)
+    haps_clock: str = "gps"
     constraints: ConstraintSet = field(init=False)
     _shards: ReceiverShards | None = field(default=None, init=False, repr=False)
 
@@ -109,6 +119,7 @@ class PlacementProblem:
             s.peb_threshold_m if self.threshold_m is None else self.threshold_m
         )
         one_of("haps_availability", self.haps_availability, HAPS_AVAILABILITY)
+        one_of("haps_clock", self.haps_clock, HAPS_CLOCKS)
         self.constraints = ConstraintSet(self.region)
 
     # ------------------------------------------------------------------ data views
@@ -195,6 +206,7 @@ class PlacementProblem:
             unit_weights=unit_weights,
             systems=self.scenario.sat_systems,
             system_psi=self.errors.system_information_weights(),
+            haps_clock=self.haps_clock,
         )
 
     @cached_property
@@ -369,6 +381,7 @@ class PlacementProblem:
             self.haps_mask_deg,
             scn.sat_systems,
             self.errors.system_information_weights(),
+            self.haps_clock,
         )
 
     def gdop(self, population: Population | Sequence[ArrayLike] | ArrayLike) -> Any:

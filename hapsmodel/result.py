@@ -322,6 +322,7 @@ def problem_settings(problem: PlacementProblem) -> dict[str, Any]:
         "haps_availability": problem.haps_availability,
         "snapshots_reselected": bool(problem.snapshots_reselected),
         "objective": problem.objective.to_dict(),
+        "haps_clock": problem.haps_clock,
     }
 
 
@@ -338,6 +339,7 @@ def problem_from_settings(scenario: Any, settings: dict[str, Any]) -> PlacementP
             haps_availability=str(settings.get("haps_availability", "receiver")),
             # files written before objectives existed were made for the method's
             objective=ObjectiveSpec.from_dict(settings.get("objective") or {}),
+            haps_clock=str(settings.get("haps_clock", "gps")),
         )
     except (KeyError, TypeError, ValueError, ErrorModelError, InvalidInputError) as err:
         raise DataFileError(f"the recorded problem settings are unusable ({err})") from None

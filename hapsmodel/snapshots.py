@@ -16,8 +16,13 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.gnss_systems import SYSTEMS, reference_system
 from hapsmodel.ranging import InformationWeights
 from hapsmodel.sources import source_geometry
+from hapsmodel.validation import one_of
+
+HAPS_CLOCKS = ("gps", "own")
+"""Time scales of the HAPS: the reference system's (GPS), or a clock of their own."""
 
 __all__ = [
+    "HAPS_CLOCKS",
     "reduced_terms",
     "satellite_fim",
     "satellite_only_peb_per_epoch",
@@ -29,7 +34,10 @@ _EPOCH_CHUNK = 8
 
 
 def reduced_terms(
-    unit_vectors: ArrayLike, weights: ArrayLike, system_index: ArrayLike, reference: int = 0
+    unit_vectors: ArrayLike,
+    weights: ArrayLike,
+    system_index: ArrayLike,
+    reference: int | None = 0,
 ) -> NDArray[np.float64]:
     """The 10 FIM terms of sources with one clock per system, the others' clocks eliminated.
 
@@ -48,8 +56,9 @@ def reduced_terms(
         Information weights (1/m^2), 0 for an unavailable source.
     system_index : array_like of int, shape (K,)
         Clock of every source.
-    reference : int
-        The clock the terms keep (and HAPS share).
+    reference : int or None
+        The clock the terms keep (and HAPS share); None eliminates every satellite clock,
+        leaving ``(A'', 0, 0)`` for HAPS with a clock of their own.
 
     Returns
     -------
@@ -64,7 +73,7 @@ def reduced_terms(
     if not others:
         return terms
     is_ref = index == reference
-    terms[6:] = peb.fim_terms(u[..., is_ref, :], w[..., is_ref])[6:]
+    terms[6:] = 0.0 if reference is None else peb.fim_terms(u[..., is_ref, :], w[..., is_ref])[6:]
     for system in others:
         own = index == system
         part = peb.fim_terms(u[..., own, :], w[..., own])
@@ -84,6 +93,7 @@ def satellite_fim(
     unit_weights: bool = False,
     systems: Sequence[str] | None = None,
     system_psi: Mapping[str, tuple[float, float]] | None = None,
+    haps_clock: str = "gps",
 ) -> peb.SatelliteFim:
     """Satellite FIM terms (10, T, R) of receivers at the epochs of ``sat_ecef_m`` (T, S, 3).
 
@@ -99,7 +109,12 @@ def satellite_fim(
     system_psi : mapping of str to (float, float), optional
         ``{system: (psi_los, psi_nlos)}`` in 1/m^2 for systems whose satellites weigh
         otherwise than ``psi.sat_los`` / ``psi.sat_nlos``.
+    haps_clock : {"gps", "own"}
+        ``"gps"``: the HAPS share the reference system's time scale (the terms keep its
+        clock); ``"own"``: they have a clock of their own, so every satellite clock is
+        eliminated from the terms.
     """
+    one_of("haps_clock", haps_clock, HAPS_CLOCKS)
     sat = np.asarray(sat_ecef_m, float)
     tags = tuple(systems) if systems is not None else ("gps",) * sat.shape[1]
     if len(tags) != sat.shape[1] or not set(tags) <= set(SYSTEMS):
@@ -108,7 +123,7 @@ def satellite_fim(
             "satellites"
         )
     index = np.array([SYSTEMS.index(tag) for tag in tags], np.intp)
-    reference = SYSTEMS.index(reference_system(tags))
+    reference = SYSTEMS.index(reference_system(tags)) if haps_clock == "gps" else None
     psi_los: float | NDArray[np.float64] = psi.sat_los
     psi_nlos: float | NDArray[np.float64] = psi.sat_nlos
     if system_psi:

@@ -167,6 +167,7 @@ def evaluation_report(
     haps_availability: str = "center",
     objective: ObjectiveSpec | None = None,
     drift: Drift | None = None,
+    haps_clock: str = "gps",
 ) -> dict[str, Any]:
     """What ``hapsmodel evaluate`` reports, as plain JSON-able values.
 
@@ -183,12 +184,15 @@ def evaluation_report(
         Also report this objective's value (default the method's).
     drift : Drift, optional
         Also report the expected and worst average PEB under this drift.
+    haps_clock : str
+        ``"gps"`` or ``"own"`` (see :class:`~hapsmodel.problem.PlacementProblem`).
     """
     problem = PlacementProblem(
         scenario,
         errors=errors,
         haps_availability=haps_availability,
         objective=objective or ObjectiveSpec(),
+        haps_clock=haps_clock,
     )
     if not np.all(np.isfinite(np.asarray(haps, float))):
         raise InvalidInputError(
@@ -215,6 +219,7 @@ def evaluation_report(
         "feasible": bool(all(v == 0.0 for v in violations.values())),
         "haps": [{"az_deg": a, "el_deg": e, "alt_m": h} for a, e, h in haps],
         "errors": problem.errors.name,
+        "haps_clock": problem.haps_clock,
         "snapshots": [int(i) for i in problem.snapshot_indices],
         "hint": _altitude_hint(haps, violations),
         "beyond": robustness(problem, config, drift),
@@ -360,6 +365,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
             "haps_availability": problem.get("haps_availability", "receiver"),
             "snapshots_reselected": bool(problem.get("snapshots_reselected", False)),
             "objective": ObjectiveSpec.from_dict(problem.get("objective") or {}).describe(),
+            "haps_clock": problem.get("haps_clock", "gps"),
         },
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
@@ -396,7 +402,7 @@ def format_result_summary(s: dict[str, Any]) -> str:
         f"problem       {p['n_min']}..{p['n_max']} HAPS, tau {tau:g} m, {p['errors']} errors, "
         f"{p['snapshots']} snapshots"
         f"{' (worst re-selected under these errors)' if p['snapshots_reselected'] else ''}, "
-        f"HAPS available by the {p['haps_availability']} rule",
+        f"HAPS available by the {p['haps_availability']} rule, HAPS clock {p['haps_clock']}",
         f"objective     {p['objective']}",
         f"run           seed {s['seed']}, population {s['pop_size'] or '-'}, checkpoint every "
         f"{s['checkpoint_every']} steps",

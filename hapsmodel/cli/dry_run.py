@@ -61,7 +61,8 @@ def problem_text(problem: PlacementProblem) -> str:
         f"{problem.scenario.metadata.get('name', 'scenario')}: {int(problem.scenario.roi.sum())} "
         f"ROI receivers x {len(problem.snapshot_indices)} snapshots, {n_min}..{n_max} "
         f"HAPS, tau {problem.threshold_m:g} m, errors {problem.errors.name}, HAPS availability "
-        f"{problem.haps_availability}, objective {problem.objective.describe()}"
+        f"{problem.haps_availability}, HAPS clock {problem.haps_clock}, objective "
+        f"{problem.objective.describe()}"
     )
 
 

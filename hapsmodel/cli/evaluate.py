@@ -48,6 +48,13 @@ def _parse_haps(
     "above the mask at each receiver.",
 )
 @click.option(
+    "--haps-clock",
+    type=click.Choice(["gps", "own"]),
+    default="gps",
+    show_default=True,
+    help="The HAPS' time scale: GPS's or a clock of their own.",
+)
+@click.option(
     "--objective",
     metavar="WORDS",
     help="Also report this objective (words as for `hapsmodel solve --objective`).",
@@ -73,6 +80,7 @@ def evaluate(
     haps: list[tuple[float, float, float]],
     errors: str | None,
     haps_availability: str,
+    haps_clock: str,
     objective: str | None,
     drift_m: float | None,
     drift_vertical_m: float,
@@ -86,5 +94,5 @@ def evaluate(
     spec = ObjectiveSpec.parse(objective or "")
     drift = None if drift_m is None else Drift(drift_m, drift_vertical_m)
     scenario = Scenario.load(Path(scenario_file))
-    report = evaluation_report(scenario, haps, errors, haps_availability, spec, drift)
+    report = evaluation_report(scenario, haps, errors, haps_availability, spec, drift, haps_clock)
     echo_summary(report, as_json, format_evaluation)

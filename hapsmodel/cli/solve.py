@@ -83,6 +83,7 @@ def _plan_new(
         haps_availability=given["haps_availability"] or "center",
         objective=ObjectiveSpec.parse(given["objective"] or ""),
         snapshots=given["snapshots"] or "worst",
+        haps_clock=given["haps_clock"] or "gps",
     )
     output = output or Path.cwd() / f"{scenario_path.stem}_result.h5"
     hint = f", or --resume {output} to continue the run it holds"
@@ -115,6 +116,9 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
     for key, flag in (("n_min", "--n-min"), ("n_max", "--n-max"), ("threshold_m", "--threshold-m")):
         if given[key] is not None and given[key] != settings[key]:
             raise _conflict(flag, given[key], settings[key])
+    recorded_clock = settings.get("haps_clock", "gps")
+    if given["haps_clock"] not in (None, recorded_clock):
+        raise _conflict("--haps-clock", given["haps_clock"], recorded_clock)
     recorded_rule = settings.get("haps_availability", "receiver")
     if given["haps_availability"] not in (None, recorded_rule):
         raise _conflict("--haps-availability", given["haps_availability"], recorded_rule)
@@ -370,6 +374,11 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     type=click.Choice(["center", "receiver"]),
     help="A HAPS counts at every ROI receiver once it meets the mask at the center (center, "
     "the method's default) or only above the mask at each receiver (receiver).",
+)
+@click.option(
+    "--haps-clock",
+    type=click.Choice(["gps", "own"]),
+    help="The HAPS' time scale: GPS's (the default, as the method) or a clock of their own.",
 )
 @click.option(
     "--snapshots",
