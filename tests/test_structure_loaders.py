@@ -468,6 +468,7 @@ def test_the_spec_keys_resolve_and_round_trip_through_json(tmp_path: Path) -> No
             **data,
             "center": tuple(data["center"]),
             "meshes": tuple(MeshEntry(**entry) for entry in data["meshes"]),
+            "systems": tuple(data["systems"]),
             "settings": Settings(**data["settings"]),
         }
     )
