@@ -192,11 +192,20 @@ class Result:
         """Every Pareto member as a :class:`Configuration`, in stored order."""
         return [self.configuration(i) for i in range(len(self.counts))]
 
+    def best_index(self, n: int, feasible_only: bool = True) -> int | None:
+        """The Pareto member with ``n`` HAPS of the lowest first objective (the first of
+        equal ones): among the feasible ones; with ``feasible_only=False`` among all of them
+        when none is feasible. None when there is no such member."""
+        members = np.flatnonzero(self.counts == n)
+        feasible = members[self.feasible[members]]
+        pool = feasible if feasible.size or feasible_only else members
+        return int(pool[np.argmin(self.F[pool, 0])]) if pool.size else None
+
     def best_by_count(self) -> dict[int, float]:
         """Lowest feasible first objective per count present in the Pareto set."""
         best: dict[int, float] = {}
         for n in np.unique(self.counts[self.feasible]):
-            best[int(n)] = float(self.F[(self.counts == n) & self.feasible, 0].min())
+            best[int(n)] = float(self.F[self.best_index(int(n)), 0])
         return best
 
     def to_dataframe(self) -> Any:

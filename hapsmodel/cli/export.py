@@ -82,7 +82,8 @@ def export(
     plan = build_plan(run, Scenario.load(scenario_path), solver, counts, all_counts)
     write_export(plan, out, fmt)
     shown = ", ".join(
-        f"{c.count} HAPS{' (elite)' if c.elite else ''} {c.avg_peb_m:.3f} m"
+        f"{c.configuration.count} HAPS{' (elite)' if c.elite else ''} "
+        f"{c.configuration.avg_peb_m:.3f} m"
         for c in plan.configurations
     )
     click.echo(

@@ -40,7 +40,7 @@ def _configuration_packets(
     parent = f"config/{config.member_index}"
     elite = " (elite)" if config.elite else ""
     packets: list[dict[str, Any]] = [
-        {"id": parent, "name": f"{plan.solver}: {config.count} HAPS{elite}"}
+        {"id": parent, "name": f"{plan.solver}: {config.configuration.count} HAPS{elite}"}
     ]
     haps_point = {"pixelSize": 12, "color": {"rgba": rgba_255(HAPS_RGBA)}}
     for rec in haps_records(plan, config):

@@ -41,7 +41,7 @@ def geojson_document(plan: ExportPlan) -> dict[str, Any]:
     features = []
     for config in plan.configurations:
         for rec in haps_records(plan, config):
-            title = f"HAPS {rec['haps_index'] + 1} of {config.count}"
+            title = f"HAPS {rec['haps_index'] + 1} of {config.configuration.count}"
             features.append(_feature(rec, {"marker-color": haps_color, "title": title}))
         for rec in receiver_records(plan, config):
             style = {"marker-color": colors.hex(rec["peb_m"]), "marker-size": "small"}

@@ -84,7 +84,8 @@ def _configuration_folder(
 ) -> None:
     folder = _sub(document, "Folder")
     elite = " (elite)" if config.elite else ""
-    _sub(folder, "name", f"{plan.solver}: {config.count} HAPS{elite}, {config.avg_peb_m:.3f} m")
+    member = config.configuration
+    _sub(folder, "name", f"{plan.solver}: {member.count} HAPS{elite}, {member.avg_peb_m:.3f} m")
     haps = _sub(folder, "Folder")
     _sub(haps, "name", "HAPS")
     for rec in haps_records(plan, config):

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.geodesy import ecef_to_lla
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Result, ResultFile, problem_from_settings
+from hapsmodel.result import Configuration, Result, ResultFile, problem_from_settings
 from hapsmodel.scenario import Scenario
 
 __all__ = [
@@ -34,35 +34,28 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ExportedConfiguration:
-    """One exported Pareto member.
+    """One exported Pareto member: its configuration and what an export adds to it.
 
     Attributes
     ----------
     member_index : int
         Index into the solver's Pareto set.
-    count : int
-    avg_peb_m : float
-        As recorded in the result file.
-    feasible, elite : bool
-        Whether it meets every constraint; whether it is the solver's elite.
-    lat_deg, lon_deg, alt_m : ndarray (count,)
-        Geodetic (WGS 84) position of each HAPS, ellipsoidal height.
-    az_deg, el_deg : ndarray (count,)
-        Seen from the region center.
+    configuration : Configuration
+        The member as the result holds it (count, value as recorded, az/el from the region
+        center, altitudes, ECEF positions, feasibility).
+    elite : bool
+        Whether it is the solver's elite.
+    lat_deg, lon_deg : ndarray (count,)
+        Geodetic (WGS 84) position of each HAPS (its height is ``configuration.alt_m``).
     receiver_peb_m : ndarray (R,)
         PEB of each ROI receiver with these HAPS, averaged over the problem's snapshots.
     """
 
     member_index: int
-    count: int
-    avg_peb_m: float
-    feasible: bool
+    configuration: Configuration
     elite: bool
     lat_deg: NDArray[np.float64]
     lon_deg: NDArray[np.float64]
-    alt_m: NDArray[np.float64]
-    az_deg: NDArray[np.float64]
-    el_deg: NDArray[np.float64]
     receiver_peb_m: NDArray[np.float64]
 
 
@@ -144,17 +137,10 @@ def chosen_members(
                 f"count {n} has no member in the Pareto set of solver {result.solver!r} (counts "
                 f"{', '.join(map(str, present))}); pass one of them or --all-counts"
             )
-        index = _best_of_count(result, n)
+        index = result.best_index(n, feasible_only=False)
         if index not in chosen:
             chosen.append(index)
     return chosen
-
-
-def _best_of_count(result: Result, n: int) -> int:
-    members = np.flatnonzero(result.counts == n)
-    feasible = members[result.feasible[members]]
-    pool = feasible if feasible.size else members
-    return int(pool[np.argmin(result.avg_peb_m[pool])])
 
 
 def build_plan(
@@ -207,8 +193,7 @@ def build_plan(
         receivers_lla=np.asarray(scenario.receivers_lla, float)[roi],
         sat_only_peb_m=peb_m[0],
         configurations=tuple(
-            _configuration(result, i, pos, peb)
-            for i, pos, peb in zip(members, ecef, peb_m[1:], strict=True)
+            _configuration(result, i, peb) for i, peb in zip(members, peb_m[1:], strict=True)
         ),
     )
 
@@ -222,21 +207,16 @@ def _receiver_peb_m(
 
 
 def _configuration(
-    result: Result, index: int, ecef_m: NDArray[np.float64], receiver_peb_m: NDArray[np.float64]
+    result: Result, index: int, receiver_peb_m: NDArray[np.float64]
 ) -> ExportedConfiguration:
-    n = int(result.counts[index])
-    lat_deg, lon_deg, _ = ecef_to_lla(ecef_m)
+    configuration = result.configuration(index)
+    lat_deg, lon_deg, _ = ecef_to_lla(configuration.ecef_m)
     assert result.elite is not None  # chosen_members refuses a result without one
     return ExportedConfiguration(
         member_index=index,
-        count=n,
-        avg_peb_m=float(result.avg_peb_m[index]),
-        feasible=bool(result.feasible[index]),
+        configuration=configuration,
         elite=index == int(result.elite.index),
         lat_deg=lat_deg,
         lon_deg=lon_deg,
-        alt_m=result.positions["alt_m"][index, :n].copy(),
-        az_deg=result.positions["az_deg"][index, :n].copy(),
-        el_deg=result.positions["el_deg"][index, :n].copy(),
         receiver_peb_m=receiver_peb_m,
     )

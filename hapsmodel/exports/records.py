@@ -22,7 +22,8 @@ def number(value: Any) -> float | None:
 
 
 def _member(plan: ExportPlan, config: ExportedConfiguration) -> dict[str, Any]:
-    return {"solver": plan.solver, "member_index": config.member_index, "count": config.count}
+    count = config.configuration.count
+    return {"solver": plan.solver, "member_index": config.member_index, "count": count}
 
 
 def haps_records(plan: ExportPlan, config: ExportedConfiguration) -> list[dict[str, Any]]:
@@ -30,8 +31,8 @@ def haps_records(plan: ExportPlan, config: ExportedConfiguration) -> list[dict[s
     feasible, avg_peb_m, haps_index (0-based), lat_deg, lon_deg, alt_m, az_deg, el_deg."""
     head = _member(plan, config) | {
         "elite": config.elite,
-        "feasible": config.feasible,
-        "avg_peb_m": number(config.avg_peb_m),
+        "feasible": config.configuration.feasible,
+        "avg_peb_m": number(config.configuration.avg_peb_m),
     }
     return [
         {"kind": "haps"}
@@ -40,11 +41,11 @@ def haps_records(plan: ExportPlan, config: ExportedConfiguration) -> list[dict[s
             "haps_index": k,
             "lat_deg": float(config.lat_deg[k]),
             "lon_deg": float(config.lon_deg[k]),
-            "alt_m": float(config.alt_m[k]),
-            "az_deg": float(config.az_deg[k]),
-            "el_deg": float(config.el_deg[k]),
+            "alt_m": float(config.configuration.alt_m[k]),
+            "az_deg": float(config.configuration.az_deg[k]),
+            "el_deg": float(config.configuration.el_deg[k]),
         }
-        for k in range(config.count)
+        for k in range(config.configuration.count)
     ]
 
 

@@ -7,8 +7,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from hapsmodel.comparison import CellOutcome
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.figures.fronts import solver_label
@@ -57,10 +55,7 @@ def _best(results: list[Result]) -> dict[int, Configuration]:
     for result in results:
         for n, peb_m in result.best_by_count().items():
             if n not in out or peb_m < out[n].avg_peb_m:
-                index = np.flatnonzero(
-                    (result.counts == n) & result.feasible & (result.avg_peb_m == peb_m)
-                )[0]
-                out[n] = result.configuration(int(index))
+                out[n] = result.configuration(result.best_index(n))
     return out
 
 
