@@ -19,6 +19,7 @@ the same type. A Result holds values only:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -256,6 +257,9 @@ class ResultFile:
     results : dict of str -> Result
     has_state : dict of str -> bool
         Whether the file can continue each solver.
+    scenario_relpath : str
+        The scenario's path relative to the result file's folder when it was written
+        (POSIX separators; ``""`` in files written before it was recorded).
     """
 
     path: str
@@ -273,6 +277,7 @@ class ResultFile:
     written_utc: str
     results: dict[str, Result]
     has_state: dict[str, bool]
+    scenario_relpath: str = ""
 
     def checkpoint(self) -> Checkpoint:
         """The run as :func:`hapsmodel.solvers.run` continues it (the solver states read from
@@ -421,12 +426,23 @@ def write_results(
         "generations": max(int(r.options.get("generations", r.generation)) for r in runs),
         "checkpoint_every": int(checkpoint_every),
         "scenario_file": Path(scenario_path).name,
+        "scenario_relpath": _relative(scenario_path, path),
         "scenario_sha256": file_sha256(scenario_path),
         "problem": problem_settings(problem),
         "versions": dict(first.versions),
         "written_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
     write_result_file(path, root, results, states)
+
+
+def _relative(scenario_path: str | Path, result_path: str | Path) -> str:
+    """The scenario's path from the result file's folder ("" where none exists, e.g. another
+    drive)."""
+    try:
+        rel = os.path.relpath(Path(scenario_path).resolve(), Path(result_path).resolve().parent)
+    except ValueError:
+        return ""
+    return Path(rel).as_posix()
 
 
 def _check_result(name: str, result: Result, problem: PlacementProblem) -> None:

@@ -1,9 +1,10 @@
 """The scenario a result file was made for: finding it, and checking it is that file.
 
-A result file records its scenario's file name and SHA-256 (:class:`~hapsmodel.result.
-ResultFile`). Commands that need the scenario again (``report``, ``export``) take it from
-``--scenario`` or look for the recorded name, and refuse a file with another SHA-256 unless
-forced - then the caller warns.
+A result file records its scenario's file name, its path relative to the result file's folder
+and its SHA-256 (:class:`~hapsmodel.result.ResultFile`). Commands that need the scenario again
+(``report``, ``export``) take it from ``--scenario``, else from the recorded relative path, else
+look for the recorded name, and refuse a file with another SHA-256 unless forced - then the
+caller warns.
 """
 
 from __future__ import annotations
@@ -17,9 +18,16 @@ from hapsmodel.files.hdf5 import file_sha256
 __all__ = ["check_scenario_sha", "find_scenario"]
 
 
-def find_scenario(name: str, near: Iterable[str | Path], given: str | Path | None) -> Path:
-    """The scenario file: ``given``, else ``name`` beside one of ``near`` (result files), in
-    the folder above one of them (a comparison folder's cells), or in the working directory.
+def find_scenario(
+    name: str,
+    near: Iterable[str | Path],
+    given: str | Path | None,
+    relpaths: Iterable[str] = (),
+) -> Path:
+    """The scenario file: ``given``; else where ``relpaths`` (recorded by each result file of
+    ``near``, relative to its folder; ``""`` when not recorded) point; else ``name`` beside one
+    of ``near``, in the folder above one of them (a comparison folder's cells), or in the
+    working directory.
 
     Raises
     ------
@@ -31,6 +39,11 @@ def find_scenario(name: str, near: Iterable[str | Path], given: str | Path | Non
         if not path.is_file():
             raise DataFileError(f"scenario file {path} does not exist; check the --scenario path")
         return path
+    near = list(near)
+    for result, rel in zip(near, relpaths, strict=False):
+        recorded = Path(result).resolve().parent / rel
+        if rel and recorded.is_file():
+            return recorded
     folders = []
     for result in near:
         here = Path(result).resolve().parent

@@ -73,7 +73,9 @@ def export(
     fmt = format_for(fmt, output)
     out = Path(output) if output else Path.cwd() / f"{result_path.stem}{FORMATS[fmt][0]}"
     run = read_results(result_path)
-    scenario_path = find_scenario(run.scenario_file, [result_path], scenario)
+    scenario_path = find_scenario(
+        run.scenario_file, [result_path], scenario, [run.scenario_relpath]
+    )
     check_output(out, [result_path, scenario_path], overwrite)
     check_writable_folder(out)
     warning = check_scenario_sha(scenario_path, run.scenario_sha256, force, "export")

@@ -86,7 +86,8 @@ def write_result_file(
     root : dict
         ``status``, ``seed``, ``generation``, ``generations``, ``checkpoint_every``,
         ``scenario_file``, ``scenario_sha256``, ``problem`` (settings), ``versions``,
-        ``written_utc``.
+        ``written_utc``, and optionally ``scenario_relpath`` (the scenario's path relative to
+        the result file's folder).
     results : dict of str -> Result
         Per solver, in run order.
     states : dict of str -> dict
@@ -113,6 +114,8 @@ def write_result_file(
             h5.attrs[key] = np.int64(int(root[key]))
         for key in ("scenario_file", "scenario_sha256", "written_utc"):
             h5.attrs[key] = str(root[key])
+        if root.get("scenario_relpath"):
+            h5.attrs["scenario_relpath"] = str(root["scenario_relpath"])
         h5.attrs["problem"] = statecodec.dumps(dict(root["problem"]), "problem")
         h5.attrs["versions"] = json.dumps(dict(root["versions"]))
         n_min, n_max = int(root["problem"]["n_min"]), int(root["problem"]["n_max"])
@@ -200,8 +203,9 @@ def read_result_file(path: str | Path) -> dict[str, Any]:
     -------
     dict
         The root values (``status``, ``solvers``, ``seed``, ``generation``, ``generations``,
-        ``checkpoint_every``, ``scenario_file``, ``scenario_sha256``, ``problem``,
-        ``versions``, ``hapsmodel_version``, ``written_utc``), ``results``: per solver a dict
+        ``checkpoint_every``, ``scenario_file``, ``scenario_sha256``, ``scenario_relpath``
+        (``""`` when not recorded), ``problem``, ``versions``, ``hapsmodel_version``,
+        ``written_utc``), ``results``: per solver a dict
         of the fields of a :class:`~hapsmodel.result.Result` (``elite`` as a dict of the
         stored elite attributes, or None), and ``has_state``: per solver whether a
         checkpoint state is stored.
@@ -250,6 +254,8 @@ def _root(h5: h5py.File) -> dict[str, Any]:
     }
     info.update({key: read_int(h5, key) for key in _ROOT_INTS})
     info.update({key: text(attr(h5, key), f"root attribute `{key}`") for key in _ROOT_TEXTS})
+    relpath = h5.attrs.get("scenario_relpath")  # absent in files written before it existed
+    info["scenario_relpath"] = "" if relpath is None else text(relpath, "`scenario_relpath`")
     return info
 
 

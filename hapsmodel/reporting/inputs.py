@@ -131,7 +131,8 @@ def load_inputs(
     runs = [read_results(path) for path in paths]
     _same(runs, "scenarios (SHA-256)", lambda run: run.scenario_sha256)
     _same(runs, "problems (counts, tau, errors, snapshots)", lambda run: run.problem)
-    scenario_path = find_scenario(runs[0].scenario_file, paths, scenario)
+    relpaths = [run.scenario_relpath for run in runs]
+    scenario_path = find_scenario(runs[0].scenario_file, paths, scenario, relpaths)
     warning = check_scenario_sha(scenario_path, runs[0].scenario_sha256, force, "report")
     warnings = [warning] if warning else []
     loaded = Scenario.load(scenario_path)
