@@ -2,9 +2,9 @@
 
 A result file records its scenario's file name, its path relative to the result file's folder
 and its SHA-256 (:class:`~hapsmodel.result.ResultFile`). Commands that need the scenario again
-(``report``, ``export``) take it from ``--scenario``, else from the recorded relative path, else
-look for the recorded name, and refuse a file with another SHA-256 unless forced - then the
-caller warns.
+(``report``, ``export``) take it from ``--scenario``, else look for the recorded name beside the
+results, then at the recorded relative path, then in the working directory, and refuse a file
+with another SHA-256 unless forced - then the caller warns.
 """
 
 from __future__ import annotations
@@ -24,10 +24,10 @@ def find_scenario(
     given: str | Path | None,
     relpaths: Iterable[str] = (),
 ) -> Path:
-    """The scenario file: ``given``; else where ``relpaths`` (recorded by each result file of
-    ``near``, relative to its folder; ``""`` when not recorded) point; else ``name`` beside one
-    of ``near``, in the folder above one of them (a comparison folder's cells), or in the
-    working directory.
+    """The scenario file: ``given``; else ``name`` beside one of ``near`` (result files) or in
+    the folder above one of them (a comparison folder's cells); else where ``relpaths``
+    (recorded by each result file, relative to its folder; ``""`` when not recorded) point;
+    else ``name`` in the working directory.
 
     Raises
     ------
@@ -40,17 +40,19 @@ def find_scenario(
             raise DataFileError(f"scenario file {path} does not exist; check the --scenario path")
         return path
     near = list(near)
-    for result, rel in zip(near, relpaths, strict=False):
-        recorded = Path(result).resolve().parent / rel
-        if rel and recorded.is_file():
-            return recorded
     folders = []
     for result in near:
         here = Path(result).resolve().parent
         folders += [here, here.parent]
-    for folder in [*dict.fromkeys(folders), Path.cwd()]:
-        if (folder / name).is_file():
-            return folder / name
+    recorded = [
+        Path(result).resolve().parent / rel
+        for result, rel in zip(near, relpaths, strict=False)
+        if rel
+    ]
+    candidates = [*(f / name for f in dict.fromkeys(folders)), *recorded, Path.cwd() / name]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
     raise DataFileError(
         f"the scenario {name} the results were made for is neither beside them nor in the "
         "working directory; pass it with --scenario PATH"

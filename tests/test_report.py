@@ -155,6 +155,8 @@ def test_recorded_scenario_is_found_beside_the_results(
 ) -> None:
     result = tmp_path / "solve.h5"
     shutil.copy(runs["solve"], result)
+    with h5py.File(result, "r+") as h5:  # as written before the relative path was recorded
+        del h5.attrs["scenario_relpath"]
     code, _, err = _cli(capsys, "report", result, "-o", tmp_path / "out")
     assert code == 2 and "demo.h5" in err and "--scenario PATH" in err
     assert not (tmp_path / "out").exists()
