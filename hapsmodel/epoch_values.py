@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.objective import ReceiverSet, haps_terms
-from hapsmodel.peb import SatelliteFim, schur_parts
+from hapsmodel.peb import SatelliteFim, schur_parts, summed_terms
 
 __all__ = ["METRICS", "snapshot_means"]
 
@@ -55,18 +55,7 @@ def _kernel(
         values = np.empty(n_r)
         for t in range(n_t):
             for r in range(n_r):
-                terms = (
-                    sat[0, t, r] + hc[0, r],
-                    sat[1, t, r] + hc[1, r],
-                    sat[2, t, r] + hc[2, r],
-                    sat[3, t, r] + hc[3, r],
-                    sat[4, t, r] + hc[4, r],
-                    sat[5, t, r] + hc[5, r],
-                    sat[6, t, r] + hc[6, r],
-                    sat[7, t, r] + hc[7, r],
-                    sat[8, t, r] + hc[8, r],
-                    sat[9, t, r] + hc[9, r],
-                )
+                terms = summed_terms(sat, hc, t, r)
                 values[r] = _bound(terms, enu[6, r], enu[7, r], enu[8, r], metric)
             total = 0.0
             for r in range(n_r):

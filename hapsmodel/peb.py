@@ -54,6 +54,7 @@ __all__ = [
     "population_peb",
     "population_reference",
     "schur_parts",
+    "summed_terms",
 ]
 
 FIM_TERMS = ("a00", "a01", "a02", "a11", "a12", "a22", "b0", "b1", "b2", "c")
@@ -284,6 +285,24 @@ def _haps_terms(unit: NDArray, weight: NDArray, out: NDArray) -> None:
 
 
 @numba.njit(inline="always", fastmath=_FASTMATH)
+def summed_terms(sat, hc, t, r):  # type: ignore[no-untyped-def]
+    """The 10 FIM terms of receiver ``r`` at snapshot ``t``: satellites ``sat`` (10, T, R)
+    plus the individual's HAPS ``hc`` (10, R)."""
+    return (
+        sat[0, t, r] + hc[0, r],
+        sat[1, t, r] + hc[1, r],
+        sat[2, t, r] + hc[2, r],
+        sat[3, t, r] + hc[3, r],
+        sat[4, t, r] + hc[4, r],
+        sat[5, t, r] + hc[5, r],
+        sat[6, t, r] + hc[6, r],
+        sat[7, t, r] + hc[7, r],
+        sat[8, t, r] + hc[8, r],
+        sat[9, t, r] + hc[9, r],
+    )
+
+
+@numba.njit(inline="always", fastmath=_FASTMATH)
 def snapshot_mean(sat, hc, gdop, per_receiver, out_each):  # type: ignore[no-untyped-def]
     """Mean PEB (or GDOP) over snapshots and receivers of one individual.
 
@@ -300,18 +319,7 @@ def snapshot_mean(sat, hc, gdop, per_receiver, out_each):  # type: ignore[no-unt
     total = 0.0
     for t in range(n_t):
         for r in range(n_r):
-            terms = (
-                sat[0, t, r] + hc[0, r],
-                sat[1, t, r] + hc[1, r],
-                sat[2, t, r] + hc[2, r],
-                sat[3, t, r] + hc[3, r],
-                sat[4, t, r] + hc[4, r],
-                sat[5, t, r] + hc[5, r],
-                sat[6, t, r] + hc[6, r],
-                sat[7, t, r] + hc[7, r],
-                sat[8, t, r] + hc[8, r],
-                sat[9, t, r] + hc[9, r],
-            )
+            terms = summed_terms(sat, hc, t, r)
             values[r] = _gdop_value(terms) if gdop else _peb_value(terms)
         for r in range(n_r):
             total += values[r]
