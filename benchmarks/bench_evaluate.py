@@ -45,8 +45,8 @@ POPULATION, TARGET_PER_S = 100, 30_000
 def _chart_population(prob: PlacementProblem, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Chart blocks (P, n_max, 3), NaN-padded, and counts of a random population."""
     rng = np.random.default_rng(seed)
-    counts = rng.integers(prob.n_haps[0], prob.n_haps[1] + 1, POPULATION)
-    X = np.full((POPULATION, prob.n_haps[1], 3), np.nan)
+    counts = rng.integers(prob.count_bounds[0], prob.count_bounds[1] + 1, POPULATION)
+    X = np.full((POPULATION, prob.count_bounds[1], 3), np.nan)
     for i, c in enumerate(counts):
         X[i, :c] = np.column_stack([rng.uniform(-1, 1, (c, 2)), rng.uniform(0, 1, c)])
     return X, counts

@@ -60,7 +60,9 @@ def main() -> None:
     psi = prob.errors.information_weights()
     weights = (psi.haps_los, psi.haps_nlos, prob.haps_mask_deg)
     chosen = prob.haps_at(np.array([0.0, 180.0]), np.array([60.0, 45.0]), np.array([20e3, 20e3]))
-    current = CurrentFim.with_haps(prob._sat.terms, prob.receivers, chosen, *weights)
+    current = CurrentFim.with_haps(
+        prob.objective_data.satellites.terms, prob.receivers, chosen, *weights
+    )
     rng = np.random.default_rng(0)
     picks = np.sort(rng.choice(len(grid), args.slice, replace=False))
     candidates = grid.position(picks)
@@ -109,7 +111,7 @@ def main() -> None:
 def _dask_speedup(prob: PlacementProblem) -> None:
     """One greedy step on Dask LocalClusters of 1 and 2 single-threaded workers."""
     os.environ["NUMBA_NUM_THREADS"] = "1"  # inherited by the worker processes
-    one_step = PlacementProblem(prob.scenario, n_haps=(1, 1))
+    one_step = PlacementProblem(prob.scenario, n_min=1, n_max=1)
     options = {"az_step_deg": 1.0, "el_step_deg": 0.5, "alt_step_m": 1000.0, "chunk_size": 36_000}
     seconds, results = {}, {}
     for workers in (1, 2):

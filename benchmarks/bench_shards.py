@@ -31,8 +31,9 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # this process and the workers it starts,
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem
 from hapsmodel.build import build_scenario
-from hapsmodel.executor import Executor, make_executor
-from hapsmodel.objective import ReceiverSet, population_objective
+from hapsmodel.executor import make_executor
+from hapsmodel.objective import ReceiverSet
+from hapsmodel.objective_data import ObjectiveData
 from hapsmodel.peb import SatelliteFim
 from hapsmodel.receiver_shards import ReceiverShards
 from hapsmodel.spec import load_spec
@@ -48,13 +49,16 @@ def _population(prob: PlacementProblem, size: int) -> list[np.ndarray]:
     ]
 
 
-def _tiled(prob: PlacementProblem, copies: int) -> tuple[SatelliteFim, ReceiverSet]:
-    r = prob.receivers
+def _tiled(prob: PlacementProblem, copies: int) -> ObjectiveData:
+    """The problem's objective data with its ROI repeated ``copies`` times."""
+    data = prob.objective_data
+    r = data.receivers
     receivers = ReceiverSet(
         np.tile(r.ecef_m, copies), np.tile(r.enu_rows, copies),
         np.tile(r.sin_skyline, (copies, 1)), np.tile(r.skyline_el_deg, (copies, 1)),
     )  # fmt: skip
-    return SatelliteFim(np.tile(prob._sat.terms, (1, 1, copies))), receivers
+    satellites = SatelliteFim(np.tile(data.satellites.terms, (1, 1, copies)))
+    return data.with_satellites(satellites, receivers=receivers)
 
 
 def _seconds(evaluate, repeats: int) -> tuple[float, np.ndarray]:  # type: ignore[no-untyped-def]
@@ -63,10 +67,6 @@ def _seconds(evaluate, repeats: int) -> tuple[float, np.ndarray]:  # type: ignor
     for _ in range(repeats):
         evaluate()
     return (time.perf_counter() - t0) / repeats, values
-
-
-def _shards(satellites, receivers, weights, executor: Executor, size: int) -> ReceiverShards:  # type: ignore[no-untyped-def]
-    return ReceiverShards(satellites, receivers, *weights, executor, size)
 
 
 def main() -> None:
@@ -78,18 +78,15 @@ def main() -> None:
     args = parser.parse_args()
     shared_data()
     prob = PlacementProblem(build_scenario(load_spec(SPEC)))
-    satellites, receivers = _tiled(prob, args.replicate)
+    data = _tiled(prob, args.replicate)
+    satellites, receivers = data.satellites, data.receivers
     population = prob.as_population(_population(prob, 100))
     pos, counts = population.positions_ecef_m, population.counts
-    psi = prob.errors.information_weights()
-    weights = (psi.haps_los, psi.haps_nlos, prob.haps_mask_deg)
-    one_call, _ = _seconds(
-        lambda: population_objective(satellites, receivers, pos, counts, *weights), args.repeats
-    )
+    one_call, _ = _seconds(lambda: data.average_peb(pos, counts), args.repeats)
     seconds, values = {}, {}
     for workers in (1, 2):
         with make_executor(workers=workers) as executor:
-            shards = _shards(satellites, receivers, weights, executor, args.shard)
+            shards = ReceiverShards(data, executor, args.shard)
             seconds[workers], values[workers] = _seconds(
                 lambda s=shards: s.avg_peb(pos, counts), args.repeats
             )

@@ -165,7 +165,7 @@ def main() -> None:
             "none"
             if r.elite is None
             else (
-                f"{r.elite.n_haps} HAPS, {r.elite.avg_peb_m:.3f} m"
+                f"{r.elite.count} HAPS, {r.elite.objective_m:.3f} m"
                 + ("" if r.elite.meets_threshold else " (flagged: above tau)")
                 + ("" if r.elite.feasible else " (infeasible)")
             )

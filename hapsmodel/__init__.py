@@ -28,7 +28,10 @@ from hapsmodel.exceptions import (  # noqa: E402
     InvalidInputError,
 )
 from hapsmodel.grid import CandidateGrid  # noqa: E402
-from hapsmodel.problem import Elite, Evaluation, PlacementProblem, Population  # noqa: E402
+from hapsmodel.objective_data import ObjectiveData  # noqa: E402
+from hapsmodel.population import Elite, Evaluation, Population  # noqa: E402
+from hapsmodel.problem import PlacementProblem  # noqa: E402
+from hapsmodel.problem_settings import ProblemSettings  # noqa: E402
 from hapsmodel.result import Configuration, Result, ResultFile, read_results  # noqa: E402
 from hapsmodel.robust_objective import Drift, ObjectiveSpec  # noqa: E402
 from hapsmodel.scenario import Scenario, Settings  # noqa: E402
@@ -47,9 +50,11 @@ __all__ = [
     "GeometryError",
     "HapsmodelError",
     "InvalidInputError",
+    "ObjectiveData",
     "ObjectiveSpec",
     "PlacementProblem",
     "Population",
+    "ProblemSettings",
     "Result",
     "ResultFile",
     "Scenario",

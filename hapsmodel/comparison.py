@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from hapsmodel.day import DayComparison, DayStatistics, day_statistics
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Result, problem_settings, read_results
+from hapsmodel.result import Result, ResultFile, read_results
 
 __all__ = [
     "COUNT_METRICS",
@@ -56,6 +56,7 @@ __all__ = [
 
 COUNT_METRICS: tuple[str, ...] = (
     "avg_peb_m",
+    "objective_m",
     "day_mean_m",
     "day_std_m",
     "day_rms_m",
@@ -65,7 +66,9 @@ COUNT_METRICS: tuple[str, ...] = (
     "day_rms_reduction_pct",
     "day_cv_reduction_pct",
 )
-"""Figures per solver and HAPS count, of each seed's best configuration at that count."""
+"""Figures per solver and HAPS count, of each seed's best configuration at that count (best by
+the problem's objective, ``objective_m``; ``avg_peb_m`` is the method's average 3D PEB of the
+same configuration, equal to it under the method's objective)."""
 
 SOLVER_METRICS: tuple[str, ...] = ("hypervolume", "n_evaluations", "wall_time_s")
 """Figures per solver."""
@@ -92,6 +95,10 @@ class CellOutcome:
         None when the cell failed.
     error : str
         Why it failed ("" when it did not).
+    settings : tuple of (str, str)
+        The swept settings other than the preset and their values as text
+        (:attr:`hapsmodel.solvers.matrix.Cell.settings`); cells of one scenario, preset and
+        settings share a problem and a section of the summary.
     """
 
     scenario: str
@@ -102,6 +109,7 @@ class CellOutcome:
     problem: PlacementProblem
     result: Result | None = None
     error: str = ""
+    settings: tuple[tuple[str, str], ...] = ()
 
 
 def check_hypervolume_available() -> None:
@@ -197,7 +205,7 @@ def finished_cell(
         what
         for what, same in (
             ("scenario", run.scenario_sha256 == scenario_sha256),
-            ("problem settings", _plain(run.problem) == _plain(problem_settings(problem))),
+            ("problem settings", not _settings_differ(run, problem)),
             ("options", _plain(recorded.options) == _plain(options)),
         )
         if not same
@@ -207,6 +215,14 @@ def finished_cell(
     if run.status != "completed" or recorded.status == "interrupted":
         return None
     return recorded
+
+
+def _settings_differ(run: ResultFile, problem: PlacementProblem) -> bool:
+    """Whether a cell file's problem differs from the cell's: in a setting, or in the
+    snapshots they give (compared as indices: files of every version record those)."""
+    names = [name for name in run.settings.to_dict() if name != "snapshots"]
+    same_epochs = list(run.snapshot_indices) == problem.snapshot_indices.tolist()
+    return bool(run.settings.differences(problem.settings, names)) or not same_epochs
 
 
 def _foreign(path: Path, what: str) -> InvalidInputError:
@@ -223,13 +239,15 @@ def _best_configurations(
 ) -> dict[int, dict[str, float]]:
     """Per count of a cell's front, its best configuration's COUNT_METRICS."""
     out = {}
-    for n, peb_m in sorted(result.best_by_count().items()):
-        members = np.flatnonzero((result.counts == n) & result.feasible & (result.F[:, 0] == peb_m))
-        configuration = result.positions["ecef_m"][members[0], :n]
+    for n, value_m in sorted(result.best_by_count().items()):
+        chosen = (result.counts == n) & result.feasible & (result.F[:, 0] == value_m)
+        configuration = result.positions["ecef_m"][np.flatnonzero(chosen)[0], :n]
         day = DayComparison(day_statistics(problem, configuration), sat_only)
         reduction = day.reduction_percent
+        peb_m = value_m if problem.objective.is_method else problem.avg_peb([configuration])[0]
         out[n] = {
             "avg_peb_m": float(peb_m),
+            "objective_m": float(value_m),
             "day_mean_m": day.haps.mean_m,
             "day_std_m": day.haps.std_m,
             "day_rms_m": day.haps.rms_m,
@@ -242,16 +260,17 @@ def _best_configurations(
     return out
 
 
-def _reference(problem: PlacementProblem, sat_peb_m: float, fronts: list[dict]) -> dict[str, Any]:
-    """The hypervolume reference point of one scenario and preset (see the module notes)."""
-    n_max = int(problem.n_haps[1])
-    if np.isfinite(sat_peb_m):
-        return {"n_haps": n_max + 1, "avg_peb_m": sat_peb_m, "source": "the satellites alone"}
-    finite = [v["avg_peb_m"] for front in fronts for v in front.values()]
+def _reference(problem: PlacementProblem, sat_value_m: float, fronts: list[dict]) -> dict[str, Any]:
+    """The hypervolume reference point of one scenario and problem (see the module notes): in
+    the problem's objective, the satellites alone's value."""
+    n_max = problem.count_bounds[1]
+    if np.isfinite(sat_value_m):
+        return {"n_haps": n_max + 1, "objective_m": sat_value_m, "source": "the satellites alone"}
+    finite = [v["objective_m"] for front in fronts for v in front.values()]
     finite = [v for v in finite if np.isfinite(v)]
-    peb_m = NADIR_FACTOR * max(finite) if finite else float("nan")
-    source = f"{NADIR_FACTOR:g} x the largest best PEB of the fronts; the satellites alone: inf"
-    return {"n_haps": n_max + 1, "avg_peb_m": peb_m, "source": source}
+    value_m = NADIR_FACTOR * max(finite) if finite else float("nan")
+    source = f"{NADIR_FACTOR:g} x the largest best value of the fronts; the satellites alone: inf"
+    return {"n_haps": n_max + 1, "objective_m": value_m, "source": source}
 
 
 def _solver_group(
@@ -261,9 +280,9 @@ def _solver_group(
     done = [
         (cell, front) for cell, front in zip(cells, fronts, strict=True) if cell.result is not None
     ]
-    ref = (float(reference["n_haps"]), float(reference["avg_peb_m"]))
+    ref = (float(reference["n_haps"]), float(reference["objective_m"]))
     volumes = [
-        hypervolume(np.array([[n, v["avg_peb_m"]] for n, v in front.items()]), ref, n_min)
+        hypervolume(np.array([[n, v["objective_m"]] for n, v in front.items()]), ref, n_min)
         for _, front in done
     ]
     counts = sorted({n for _, front in done for n in front})
@@ -291,25 +310,30 @@ def _scenario_group(cells: list[CellOutcome]) -> dict[str, Any]:
     problem = cells[0].problem
     sat_only = day_statistics(problem, np.zeros((0, 3)))
     sat_peb_m = float(problem.avg_peb([np.zeros((0, 3))])[0])
+    sat_value_m = float(problem.objective_value([np.zeros((0, 3))])[0])
     fronts = [
         {} if cell.result is None else _best_configurations(cell.result, problem, sat_only)
         for cell in cells
     ]
-    reference = _reference(problem, sat_peb_m, fronts)
+    reference = _reference(problem, sat_value_m, fronts)
     groups: dict[tuple[str, float | None], list[int]] = {}
     for i, cell in enumerate(cells):
         groups.setdefault((cell.solver, cell.dth), []).append(i)
-    n_min = int(problem.n_haps[0])
+    n_min = problem.count_bounds[0]
     return {
         "scenario": cells[0].scenario,
         "errors": cells[0].errors,
+        "settings": dict(cells[0].settings),
+        "problem": problem.settings.describe(),
+        "snapshots_rule": problem.settings.snapshots_label,
         "n_min": n_min,
-        "n_max": int(problem.n_haps[1]),
+        "n_max": problem.count_bounds[1],
         "threshold_m": float(problem.threshold_m),
         "snapshots": int(problem.snapshot_indices.size),
         "epochs": int(sat_only.per_epoch_m.size),
         "sat_only": {
             "avg_peb_m": sat_peb_m,
+            "objective_m": sat_value_m,
             "day_mean_m": sat_only.mean_m,
             "day_std_m": sat_only.std_m,
             "day_rms_m": sat_only.rms_m,
@@ -340,9 +364,9 @@ def comparison_summary(outcomes: list[CellOutcome]) -> dict[str, Any]:
         SOLVER_METRICS and ``counts`` of COUNT_METRICS, each a :func:`spread`) and
         ``failures`` (scenario, errors, solver, dth, seed, error of each failed cell).
     """
-    by_scenario: dict[tuple[str, str], list[CellOutcome]] = {}
+    by_scenario: dict[tuple[Any, ...], list[CellOutcome]] = {}
     for cell in outcomes:
-        by_scenario.setdefault((cell.scenario, cell.errors), []).append(cell)
+        by_scenario.setdefault((cell.scenario, cell.errors, cell.settings), []).append(cell)
     failed = [cell for cell in outcomes if cell.result is None]
     return {
         "kind": "comparison",
@@ -357,6 +381,7 @@ def comparison_summary(outcomes: list[CellOutcome]) -> dict[str, Any]:
             {
                 "scenario": cell.scenario,
                 "errors": cell.errors,
+                "settings": dict(cell.settings),
                 "solver": cell.solver,
                 "dth": cell.dth,
                 "seed": cell.seed,

@@ -21,7 +21,14 @@ from typing import Any
 from hapsmodel.comparison import COUNT_METRICS, SOLVER_METRICS
 from hapsmodel.files.atomic import atomic_write_text
 
-__all__ = ["CSV_COLUMNS", "format_summary_csv", "format_summary_markdown", "write_summary"]
+__all__ = [
+    "CSV_COLUMNS",
+    "csv_columns",
+    "format_summary_csv",
+    "format_summary_markdown",
+    "setting_columns",
+    "write_summary",
+]
 
 CSV_COLUMNS: tuple[str, ...] = (
     "scenario",
@@ -37,9 +44,10 @@ CSV_COLUMNS: tuple[str, ...] = (
     "failed",
 )
 
-_SAT_METRICS = ("avg_peb_m", "day_mean_m", "day_std_m", "day_rms_m", "day_cv")
+_SAT_METRICS = ("avg_peb_m", "objective_m", "day_mean_m", "day_std_m", "day_rms_m", "day_cv")
 _DAY_HEADERS = (
     "avg PEB (m)",
+    "objective (m)",
     "day mean (m)",
     "day STD (m)",
     "day RMS (m)",
@@ -56,15 +64,33 @@ def _dth(value: float | None) -> str:
     return "" if value is None else repr(float(value))
 
 
-def _csv_rows(summary: dict[str, Any]) -> list[list[Any]]:
-    """Every figure of a summary as a CSV row (CSV_COLUMNS)."""
-    rows: list[list[Any]] = []
+def setting_columns(summary: dict[str, Any]) -> list[str]:
+    """The swept settings of a comparison other than the preset (columns after ``errors``),
+    in the order the cells name them."""
+    names: dict[str, None] = {}
     for s in summary["scenarios"]:
-        key = [s["scenario"], s["errors"]]
+        names.update(dict.fromkeys(s["settings"]))
+    return list(names)
+
+
+def csv_columns(summary: dict[str, Any]) -> list[str]:
+    """The columns of ``summary.csv``: :data:`CSV_COLUMNS` with a column per swept setting
+    after ``errors``."""
+    return [*CSV_COLUMNS[:2], *setting_columns(summary), *CSV_COLUMNS[2:]]
+
+
+def _csv_rows(summary: dict[str, Any]) -> list[list[Any]]:
+    """Every figure of a summary as a CSV row (:func:`csv_columns`)."""
+    rows: list[list[Any]] = []
+    swept = setting_columns(summary)
+    for s in summary["scenarios"]:
+        key = [s["scenario"], s["errors"], *(s["settings"].get(name, "") for name in swept)]
         for metric in _SAT_METRICS:
             rows.append([*key, "satellites", "", 0, metric, *_exact(s["sat_only"][metric])])
         ref = s["hv_reference"]
-        rows.append([*key, "reference", "", ref["n_haps"], "avg_peb_m", *_exact(ref["avg_peb_m"])])
+        rows.append(
+            [*key, "reference", "", ref["n_haps"], "objective_m", *_exact(ref["objective_m"])]
+        )
         for g in s["solvers"]:
             head = [*key, g["solver"], _dth(g["dth"])]
             for n, figures in g["counts"].items():
@@ -91,7 +117,7 @@ def format_summary_csv(summary: dict[str, Any]) -> str:
     """The text of ``summary.csv`` (see the module notes); floats at full precision."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(CSV_COLUMNS)
+    writer.writerow(csv_columns(summary))
     writer.writerows(_csv_rows(summary))
     return out.getvalue()
 
@@ -115,19 +141,21 @@ def _scenario_lines(s: dict[str, Any]) -> list[str]:
     """The Markdown section of one scenario and preset."""
     sat, ref = s["sat_only"], s["hv_reference"]
     counts = list(range(s["n_min"], s["n_max"] + 1))
+    swept = "".join(f", {name} {value}" for name, value in s["settings"].items())
     lines = [
-        f"## {s['scenario']}, {s['errors']} errors",
+        f"## {s['scenario']}, {s['errors']} errors{swept}",
         "",
-        f"{s['n_min']}..{s['n_max']} HAPS, tau {s['threshold_m']:g} m, average PEB over the "
-        f"{s['snapshots']} worst snapshots; day statistics over {s['epochs']} epochs.",
+        f"Problem: {s['problem']}; values over {s['snapshots']} snapshots "
+        f"({s['snapshots_rule']}); day statistics over {s['epochs']} epochs.",
         "",
-        f"Satellites alone: average PEB {sat['avg_peb_m']:.3f} m; over the day mean "
+        f"Satellites alone: average PEB {sat['avg_peb_m']:.3f} m, objective "
+        f"{sat['objective_m']:.3f} m; over the day mean "
         f"{sat['day_mean_m']:.3f} m, STD {sat['day_std_m']:.3f} m, RMS {sat['day_rms_m']:.3f} m, "
         f"CV {sat['day_cv']:.3f}.",
         "",
-        f"Hypervolume of the (HAPS count, average PEB) front: reference point "
-        f"({ref['n_haps']} HAPS, {ref['avg_peb_m']:.3f} m: {ref['source']}), divided by the "
-        f"area of [{s['n_min']}, {ref['n_haps']}] HAPS x [0, {ref['avg_peb_m']:.3f}] m.",
+        f"Hypervolume of the (HAPS count, objective) front: reference point "
+        f"({ref['n_haps']} HAPS, {ref['objective_m']:.3f} m: {ref['source']}), divided by the "
+        f"area of [{s['n_min']}, {ref['n_haps']}] HAPS x [0, {ref['objective_m']:.3f}] m.",
         "",
         "### Average PEB of the best configuration per HAPS count (m)",
         "",
@@ -165,6 +193,29 @@ def _scenario_lines(s: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _overview_lines(summary: dict[str, Any], swept: list[str]) -> list[str]:
+    """A table of every section's solvers with a column per swept setting: the objective's
+    best value at each count and the hypervolume (medians over seeds)."""
+    counts = sorted({n for s in summary["scenarios"] for g in s["solvers"] for n in g["counts"]})
+    rows = []
+    for s in summary["scenarios"]:
+        for g in s["solvers"]:
+            values = [_cell(g["counts"][n]["objective_m"]) if n in g["counts"] else "-"
+                      for n in counts]  # fmt: skip
+            rows.append([s["scenario"], s["errors"], *(s["settings"].get(n, "") for n in swept),
+                         g["solver"], _dth(g["dth"]) or "-", *values,
+                         _cell(g["hypervolume"], 4)])  # fmt: skip
+    headers = ["scenario", "errors", *swept, "solver", "dth", *map(str, counts), "hypervolume"]
+    return [
+        "## Overview",
+        "",
+        "The objective's value of the best configuration per HAPS count (m) and the "
+        "hypervolume, for every swept setting.",
+        "",
+        *_table(headers, rows),
+    ]
+
+
 def format_summary_markdown(summary: dict[str, Any]) -> str:
     """The text of ``summary.md`` (see the module notes)."""
     cells = summary["cells"]
@@ -176,16 +227,19 @@ def format_summary_markdown(summary: dict[str, Any]) -> str:
         "brackets when the seeds differ. dth is the crossover-assignment threshold the cells "
         "set (-: the solver's default, or a solver without one).",
     ]
+    swept = setting_columns(summary)
+    if swept:
+        lines += ["", *_overview_lines(summary, swept)]
     for s in summary["scenarios"]:
         lines += ["", *_scenario_lines(s)]
     if summary["failures"]:
         lines += ["", "## Failed cells", ""]
         rows = [
-            [f["scenario"], f["errors"], f["solver"], _dth(f["dth"]) or "-", str(f["seed"]),
-             " ".join(f["error"].replace("|", "/").split())]
+            [f["scenario"], f["errors"], *(f["settings"].get(n, "") for n in swept), f["solver"],
+             _dth(f["dth"]) or "-", str(f["seed"]), " ".join(f["error"].replace("|", "/").split())]
             for f in summary["failures"]
         ]  # fmt: skip
-        lines += _table(["scenario", "errors", "solver", "dth", "seed", "error"], rows)
+        lines += _table(["scenario", "errors", *swept, "solver", "dth", "seed", "error"], rows)
     return "\n".join(lines) + "\n"
 
 

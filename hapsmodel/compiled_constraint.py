@@ -170,7 +170,7 @@ def _constant_for_count(
     if not np.all(np.asarray(ca.DM(result)) != 0):
         raise InvalidInputError(
             f"constraint '{name}' can never hold with {n} HAPS (it is the constant comparison "
-            f"{result} for that count); exclude the count with n_haps=(n_min, n_max)"
+            f"{result} for that count); exclude the count with n_min=... / n_max=..."
         )
     P = ca.SX.sym("P", 3, n)
     return ca.Function(_function_name(name), [P], [ca.SX.zeros(1)], ["P"], ["g"]), np.zeros(

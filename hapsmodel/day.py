@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hapsmodel.objective import population_objective
+from hapsmodel.problem import PlacementProblem
 
 __all__ = ["DayComparison", "DayStatistics", "day_comparison", "day_statistics"]
 
@@ -68,7 +68,9 @@ class DayComparison:
         }
 
 
-def day_statistics(problem: object, configuration: ArrayLike, ddof: int = 1) -> DayStatistics:
+def day_statistics(
+    problem: PlacementProblem, configuration: ArrayLike, ddof: int = 1
+) -> DayStatistics:
     """Average PEB of one configuration at every epoch of the problem's scenario.
 
     Parameters
@@ -80,21 +82,13 @@ def day_statistics(problem: object, configuration: ArrayLike, ddof: int = 1) -> 
         The STD's delta degrees of freedom (see the module notes).
     """
     pop = problem.as_population([np.asarray(configuration, float).reshape(-1, 3)], allow_empty=True)
-    psi = problem.errors.information_weights()
-    _, each = population_objective(
-        problem.day_terms,
-        problem.receivers,
-        pop.positions_ecef_m,
-        pop.counts,
-        psi.haps_los,
-        psi.haps_nlos,
-        problem.haps_mask_deg,
-        per_receiver=True,
-    )
+    _, each = problem.day_data.average_peb(pop.positions_ecef_m, pop.counts, per_receiver=True)
     return DayStatistics.from_per_epoch(each[0].mean(axis=1), ddof)
 
 
-def day_comparison(problem: object, configuration: ArrayLike, ddof: int = 1) -> DayComparison:
+def day_comparison(
+    problem: PlacementProblem, configuration: ArrayLike, ddof: int = 1
+) -> DayComparison:
     """Day statistics of a configuration and of the satellites alone."""
     return DayComparison(
         day_statistics(problem, configuration, ddof),

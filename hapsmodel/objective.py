@@ -226,7 +226,7 @@ def group_terms(
     counts: NDArray[np.int64],
     psi_los: float,
     psi_nlos: float,
-    elevation_mask_deg: float,
+    haps_mask_deg: float,
     fastmath: bool = True,
 ) -> NDArray[np.float64]:
     """HAPS FIM terms of groups of HAPS at every receiver, by :func:`haps_terms`.
@@ -241,7 +241,7 @@ def group_terms(
         Group ``p`` is its first ``counts[p]`` HAPS.
     psi_los, psi_nlos : float
         HAPS information weights (1/m^2).
-    elevation_mask_deg : float
+    haps_mask_deg : float
         A HAPS below this elevation at a receiver is unavailable to it.
     fastmath : bool
         Compiled with the objective's fastmath flags (the terms the objective kernel forms)
@@ -256,7 +256,7 @@ def group_terms(
     pos = np.ascontiguousarray(groups_ecef_m, float)
     cnt = np.ascontiguousarray(counts, np.int64)
     out = np.empty((pos.shape[0], 10, receivers.n))
-    sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
+    sin_mask = float(np.sin(np.radians(haps_mask_deg)))
     rx, enu, sky = receivers.ecef_m, receivers.enu_rows, receivers.sin_skyline_by_bin
     kernel = _group_terms_fast if fastmath else _group_terms_strict
     kernel(pos, cnt, rx, enu, sky, sin_mask, float(psi_los), float(psi_nlos), out)
@@ -307,7 +307,7 @@ def population_objective(
     counts: NDArray[np.int64],
     psi_los: float,
     psi_nlos: float,
-    elevation_mask_deg: float = 10.0,
+    haps_mask_deg: float = 10.0,
     gdop: bool = False,
     per_receiver: bool = False,
 ) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -323,7 +323,7 @@ def population_objective(
     counts : ndarray (P,) int
     psi_los, psi_nlos : float
         HAPS information weights (1/m^2); pass 1, 1 for GDOP.
-    elevation_mask_deg : float
+    haps_mask_deg : float
         A HAPS below this elevation seen from a receiver is unavailable to it.
     gdop, per_receiver : bool
         Compute GDOP instead of PEB; also return the (P, T, R) values.
@@ -334,7 +334,7 @@ def population_objective(
     mean = np.empty(n_pop)
     shape = (n_pop, sat.n_snapshots, sat.n_receivers) if per_receiver else (1, 0, 0)
     each = np.empty(shape)
-    sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
+    sin_mask = float(np.sin(np.radians(haps_mask_deg)))
     _population_kernel(
         sat.terms,
         pos,

@@ -67,9 +67,11 @@ class Evaluation:
 
     Attributes
     ----------
-    avg_peb_m : ndarray (P,)
-        Average 3D PEB over ROI receivers and snapshots (+inf if any FIM is singular).
-    n_haps : ndarray (P,) int
+    objective_m : ndarray (P,)
+        The problem's objective, metres: the average 3D PEB over ROI receivers and snapshots
+        for the method's (+inf if any FIM is singular).
+    counts : ndarray (P,) int
+        HAPS per configuration.
     violations : dict of name -> ndarray (P,)
         Violation amount of each named constraint, in its own units (0 when satisfied).
     total_violation : ndarray (P,)
@@ -77,21 +79,22 @@ class Evaluation:
     feasible : ndarray (P,) bool
     """
 
-    avg_peb_m: NDArray[np.float64]
-    n_haps: NDArray[np.int64]
+    objective_m: NDArray[np.float64]
+    counts: NDArray[np.int64]
     violations: dict[str, NDArray[np.float64]]
     total_violation: NDArray[np.float64]
     feasible: NDArray[np.bool_]
 
     @property
     def objectives(self) -> NDArray[np.float64]:
-        """(P, 2): average PEB and HAPS count, both minimized."""
-        return np.column_stack([self.avg_peb_m, self.n_haps.astype(float)])
+        """(P, 2): the objective and the HAPS count, both minimized."""
+        return np.column_stack([self.objective_m, self.counts.astype(float)])
 
 
 @dataclass(frozen=True)
 class Elite:
-    """The configuration the decision rule picks.
+    """The configuration the decision rule picks: its index, HAPS ``count`` and value of the
+    problem's objective ``objective_m`` (metres; the average PEB for the method's).
 
     ``meets_threshold`` is True only for a feasible configuration whose average PEB is at
     most the threshold. When no feasible candidate reaches it, the elite is the lowest-PEB
@@ -100,8 +103,8 @@ class Elite:
     """
 
     index: int
-    n_haps: int
-    avg_peb_m: float
+    count: int
+    objective_m: float
     meets_threshold: bool
     feasible: bool = True
 

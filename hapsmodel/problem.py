@@ -6,12 +6,21 @@ elevation >= the mask (10 deg) seen from the region center and geodetic altitude
 [alt_min_m, alt_max_m]; users add their own, named, as CasADi expressions of the positions.
 Objectives: the average 3D PEB (metres) over the ROI receivers and the chosen snapshots, and
 the count. The elite rule picks the fewest HAPS whose average PEB is at most the threshold tau.
+
+A problem is immutable: its scenario and :class:`~hapsmodel.problem_settings.ProblemSettings`
+are fixed when it is made, :meth:`PlacementProblem.replace` and
+:meth:`PlacementProblem.with_executor` return new problems, and what the kernels need of it is
+one public frozen value, :attr:`PlacementProblem.objective_data`, computed on first use. The
+one declaration it takes after construction is a user constraint (``subject_to*``, the
+modeling idiom of Drake and CasADi): it adds to the constraint set and changes no setting and
+no objective value.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
@@ -21,106 +30,199 @@ from numpy.typing import ArrayLike, NDArray
 from hapsmodel import geodesy
 from hapsmodel.chart import Chart
 from hapsmodel.constraints import ConstraintSet
-from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.executor import Executor
-from hapsmodel.objective import (
-    ReceiverSet,
-    population_objective,
-    population_objective_reference,
-)
+from hapsmodel.objective import ReceiverSet, population_objective_reference
+from hapsmodel.objective_data import ObjectiveData
 from hapsmodel.peb import SatelliteFim
 from hapsmodel.population import Elite, Evaluation, Population, as_configurations
+from hapsmodel.problem_settings import ProblemSettings
 from hapsmodel.projection import project_configuration
-from hapsmodel.ranging import ErrorPreset, preset
+from hapsmodel.ranging import ErrorPreset
 from hapsmodel.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.region import Region
-from hapsmodel.robust_objective import ObjectiveSpec, objective_values
+from hapsmodel.robust_objective import Drift, ObjectiveSpec, objective_values, with_statistic
 from hapsmodel.scenario import Scenario
-from hapsmodel.snapshots import (
-    HAPS_CLOCKS,
-    satellite_fim,
-    satellite_only_peb_per_epoch,
-    select_worst_epochs,
-)
-from hapsmodel.validation import one_of
+from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_epoch, select_worst_epochs
 
-__all__ = ["HAPS_AVAILABILITY", "Elite", "Evaluation", "PlacementProblem", "Population"]
+__all__ = ["PlacementProblem"]
 
-HAPS_AVAILABILITY = ("center", "receiver")
+Configurations = Population | Sequence[ArrayLike] | ArrayLike
+"""What the evaluation methods take: a Population, one (n, 3) array or a list of them."""
 
 
-@dataclass
+@dataclass(frozen=True)
+class _Declaration:
+    """A user constraint as it was declared (re-declared on the problems :meth:`replace`
+    makes)."""
+
+    constraint: Callable[..., Any]
+    kind: str
+    name: str
+    units: str
+
+
 class PlacementProblem:
     """HAPS placement over a scenario.
 
     Parameters
     ----------
     scenario : Scenario
-    n_haps : (int or None, int or None), optional
-        Bounds ``(n_min, n_max)`` of the HAPS count; None (or a None bound) takes the
-        scenario's (``settings.n_min`` raised to at least 1, or 2 under an outage objective,
-        ``settings.n_max``; 1..8 by default).
-    errors : str or ErrorPreset, optional
-        Error model; default the scenario's.
-    snapshots : "worst", "all" or sequence of int
-        Epochs the objective averages over (default the worst snapshots: the scenario's, or,
-        with an error preset other than the scenario's, as many worst snapshots re-selected
-        by the satellite-only PEB under that preset, as the method selects them;
-        :attr:`snapshots_reselected` says which).
-    threshold_m : float, optional
-        PEB threshold tau of the elite rule (default the scenario's, 18 m); a positive
-        number of metres.
-    objective : ObjectiveSpec, optional
-        What the solvers minimize (:mod:`hapsmodel.robust_objective`): by default the
-        method's average 3D PEB over the ROI and the snapshots; otherwise a horizontal or
-        vertical bound, a percentile over the snapshots, an N-1 outage rule and/or a drift
-        model. :meth:`avg_peb` stays the method's average PEB whatever it is.
-    haps_availability : "center" or "receiver"
-        When a HAPS counts at a receiver. ``"center"`` (the default, the method's): a HAPS
-        that meets the elevation mask seen from the region center - the built-in constraint
-        every feasible configuration meets - is available to every ROI receiver (LOS or NLOS
-        still per receiver from its skyline). ``"receiver"``: only where it is above the mask
-        seen from that receiver (a HAPS near the cone's boundary drops out for part of the
-        ROI). Satellites always use the per-receiver mask.
-    haps_clock : "gps" or "own"
-        The HAPS' time scale: ``"gps"`` (the default) shares the clock of the scenario's
-        reference system (GPS when present); ``"own"`` gives them a clock unknown of their
-        own, so their ranges fix position only relative to each other (docs/physics.md).
+    settings : ProblemSettings, optional
+        Every setting of the problem (default: the method's, with the scenario's count
+        bounds, threshold and error model).
+    **fields
+        Settings given one by one instead of, or on top of, ``settings``:
+        ``n_min``, ``n_max``, ``errors``, ``snapshots``, ``threshold_m``,
+        ``haps_availability``, ``objective``, ``haps_clock`` (see :class:`ProblemSettings`).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    settings : ProblemSettings
+        The settings, resolved against the scenario (no field left at None).
+    constraints : ConstraintSet
+        The built-in constraints of the region, then the user constraints in declaration
+        order.
     """
 
     scenario: Scenario
-    n_haps: tuple[int | None, int | None] | None = None
-    errors: str | ErrorPreset | None = None
-    snapshots: str | Sequence[int] = "worst"
-    threshold_m: float | None = None
-    haps_availability: str = "center"
-    objective: ObjectiveSpec = field(default_factory=ObjectiveSpec)
-    haps_clock: str = "gps"
-    constraints: ConstraintSet = field(init=False)
-    _shards: ReceiverShards | None = field(default=None, init=False, repr=False)
+    settings: ProblemSettings
+    constraints: ConstraintSet
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.scenario, Scenario):
+    def __init__(
+        self, scenario: Scenario, settings: ProblemSettings | None = None, **fields: Any
+    ) -> None:
+        if not isinstance(scenario, Scenario):
             raise InvalidInputError(
                 "PlacementProblem needs a hapsmodel.Scenario (e.g. hm.Scenario.load(\"x.h5\")), "
-                f"got {type(self.scenario).__name__}"
+                f"got {type(scenario).__name__}"
             )
-        s = self.scenario.settings
-        if not isinstance(self.objective, ObjectiveSpec):
+        if settings is not None and not isinstance(settings, ProblemSettings):
             raise InvalidInputError(
-                f"objective must be a hapsmodel.ObjectiveSpec, got {self.objective!r}"
+                f"settings must be a hapsmodel.ProblemSettings, got {type(settings).__name__}"
             )
-        # under an outage rule one HAPS is no plan: with it down only the satellites are left
-        fewest = 2 if self.objective.outage != "none" else 1
-        self.n_haps = _count_bounds(self.n_haps, (max(fewest, int(s.n_min)), int(s.n_max)))
-        if isinstance(self.errors, str) or self.errors is None:
-            self.errors = preset(self.errors) if self.errors else self.scenario.errors
-        self.threshold_m = _threshold(
-            s.peb_threshold_m if self.threshold_m is None else self.threshold_m
+        given = (settings or ProblemSettings()).replace(**fields)
+        self._set("scenario", scenario)
+        self._set("settings", given.resolve(scenario))
+        self._set("_given", given)
+        self._set("_declarations", ())
+        self._set("_shards", None)
+        self._set("constraints", ConstraintSet(self.region))
+
+    def _set(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+
+    def __setattr__(self, name: str, _value: Any) -> None:
+        raise AttributeError(
+            f"PlacementProblem is immutable: {name!r} cannot be set; make a new problem with "
+            f"problem.replace({name}=...)"
         )
-        one_of("haps_availability", self.haps_availability, HAPS_AVAILABILITY)
-        one_of("haps_clock", self.haps_clock, HAPS_CLOCKS)
-        self.constraints = ConstraintSet(self.region)
+
+    def __repr__(self) -> str:
+        name = self.scenario.metadata.get("name", "scenario")
+        return f"PlacementProblem({name!r}, {self.settings.describe()})"
+
+    @classmethod
+    def from_settings(
+        cls,
+        scenario: Scenario,
+        settings: ProblemSettings,
+        snapshot_indices: Sequence[int] | None = None,
+    ) -> PlacementProblem:
+        """The problem of recorded settings (a result file's), checked against the snapshot
+        indices it recorded.
+
+        Raises
+        ------
+        DataFileError
+            If the settings do not make a problem of this scenario, or it would run over
+            other snapshots than the recorded ones.
+        """
+        try:
+            problem = cls(scenario, settings)
+            indices = problem.snapshot_indices
+        except InvalidInputError as err:
+            raise DataFileError(f"the recorded problem settings are unusable ({err})") from None
+        if snapshot_indices is not None and not np.array_equal(indices, snapshot_indices):
+            raise DataFileError(
+                f"the recorded snapshots {list(snapshot_indices)} are not the ones the scenario "
+                f"gives for snapshots={settings.snapshots!r} ({indices.tolist()}); the result "
+                "file does not belong to this scenario, or it is damaged"
+            )
+        return problem
+
+    # ------------------------------------------------------------------ new problems
+
+    def replace(self, **changes: Any) -> PlacementProblem:
+        """A new problem with some settings changed (fields of :class:`ProblemSettings`),
+        the same scenario and the same user constraints (declared again)."""
+        problem = PlacementProblem(self.scenario, self._given.replace(**changes))
+        for d in self._declarations:
+            problem._declare(d)
+        return problem
+
+    def with_executor(
+        self, executor: Executor | None, shard_receivers: int = DEFAULT_SHARD_RECEIVERS
+    ) -> PlacementProblem:
+        """The same problem with the average PEB evaluated in receiver shards of
+        ``shard_receivers`` on ``executor`` (:mod:`hapsmodel.receiver_shards`); None: in one
+        kernel call. Values differ only in the order of the additions (last bits); the
+        problems share the constraint set and the objective data. Per-receiver values and
+        GDOP stay in one call."""
+        problem = copy.copy(self)
+        shards = None if executor is None else ReceiverShards(
+            self.objective_data, executor, shard_receivers)  # fmt: skip
+        problem._set("_shards", shards)
+        return problem
+
+    @property
+    def shards(self) -> ReceiverShards | None:
+        """The receiver shards the average PEB is evaluated in (None: one kernel call)."""
+        return self._shards
+
+    # ------------------------------------------------------------------ settings
+
+    @property
+    def count_bounds(self) -> tuple[int, int]:
+        """``(n_min, n_max)``: the fewest and most HAPS of a configuration."""
+        return int(self.settings.n_min), int(self.settings.n_max)  # type: ignore[arg-type]
+
+    @property
+    def errors(self) -> ErrorPreset:
+        """The error model (:attr:`ProblemSettings.errors`, resolved)."""
+        assert isinstance(self.settings.errors, ErrorPreset)
+        return self.settings.errors
+
+    @property
+    def threshold_m(self) -> float:
+        """The PEB threshold tau of the elite rule, metres."""
+        return float(self.settings.threshold_m)  # type: ignore[arg-type]
+
+    @property
+    def objective(self) -> ObjectiveSpec:
+        """What the solvers minimize."""
+        return self.settings.objective
+
+    @property
+    def haps_availability(self) -> str:
+        """When a HAPS counts at a receiver: ``"center"`` or ``"receiver"``."""
+        return self.settings.haps_availability
+
+    @property
+    def haps_clock(self) -> str:
+        """The HAPS' time scale: ``"gps"`` or ``"own"``."""
+        return self.settings.haps_clock
+
+    def record(self) -> dict[str, Any]:
+        """What a result file records of the problem: the settings (:meth:`ProblemSettings.
+        to_dict`), the snapshot indices they give and whether the worst snapshots were
+        re-selected. User constraints (CasADi functions) are not recorded."""
+        return {
+            **self.settings.to_dict(),
+            "snapshot_indices": [int(i) for i in self.snapshot_indices],
+            "snapshots_reselected": bool(self.snapshots_reselected),
+        }
 
     # ------------------------------------------------------------------ data views
 
@@ -150,37 +252,26 @@ class PlacementProblem:
     @cached_property
     def snapshot_indices(self) -> NDArray[np.int64]:
         """Epoch indices the objective averages over."""
-        if isinstance(self.snapshots, str):
-            if self.snapshots == "worst" and self.snapshots_reselected:
-                sat_only = satellite_only_peb_per_epoch(self.day_terms)
-                return select_worst_epochs(sat_only, len(self.scenario.worst_epochs))
-            if self.snapshots == "worst":
-                return np.asarray(self.scenario.worst_epochs, np.int64)
-            if self.snapshots == "all":
-                return np.arange(self.scenario.epochs_unix_s.size)
-            raise InvalidInputError(
-                f"snapshots must be 'worst', 'all' or a list of epoch "
-                f"indices, got {self.snapshots!r}"
-            )
-        idx = np.asarray(self.snapshots, np.int64)
-        if (
-            idx.ndim != 1
-            or idx.size == 0
-            or idx.min() < 0
-            or (idx.max() >= self.scenario.epochs_unix_s.size)
-        ):
-            raise InvalidInputError(
-                f"snapshot indices must lie in 0..{self.scenario.epochs_unix_s.size - 1}"
-            )
-        return idx
+        rule = self.settings.snapshots
+        n_epochs = self.scenario.epochs_unix_s.size
+        if rule == "worst" and self.snapshots_reselected:
+            sat_only = satellite_only_peb_per_epoch(self.day_data.satellites)
+            return select_worst_epochs(sat_only, len(self.scenario.worst_epochs))
+        if rule == "worst":
+            return np.asarray(self.scenario.worst_epochs, np.int64)
+        if rule == "all":
+            return np.arange(n_epochs)
+        indices = np.asarray(rule, np.int64)
+        if indices.max() >= n_epochs:
+            raise InvalidInputError(f"snapshot indices must lie in 0..{n_epochs - 1}")
+        return indices
 
     @property
     def snapshots_reselected(self) -> bool:
         """Whether the worst snapshots are re-selected under the problem's error preset (it
         differs from the one the scenario selected them with)."""
-        assert isinstance(self.errors, ErrorPreset)
         different = self.errors.to_dict() != self.scenario.errors.to_dict()
-        return isinstance(self.snapshots, str) and self.snapshots == "worst" and different
+        return self.settings.snapshots == "worst" and different
 
     @cached_property
     def receivers(self) -> ReceiverSet:
@@ -209,20 +300,40 @@ class PlacementProblem:
             haps_clock=self.haps_clock,
         )
 
-    @cached_property
-    def _sat(self) -> SatelliteFim:
-        return self.satellite_terms(self.snapshot_indices)
+    def _data(self, satellites: SatelliteFim, unit_weights: bool = False) -> ObjectiveData:
+        psi = self.errors.information_weights()
+        return ObjectiveData(
+            satellites=satellites,
+            receivers=self.receivers,
+            haps_psi_los=1.0 if unit_weights else float(psi.haps_los),
+            haps_psi_nlos=1.0 if unit_weights else float(psi.haps_nlos),
+            haps_mask_deg=float(self.haps_mask_deg),
+            center_ecef_m=self.region.center_ecef_m,
+        )
 
     @cached_property
-    def _sat_unit(self) -> SatelliteFim:
-        return self.satellite_terms(self.snapshot_indices, unit_weights=True)
+    def objective_data(self) -> ObjectiveData:
+        """What the PEB kernels need at the problem's snapshots (computed on first use)."""
+        return self._data(self.satellite_terms(self.snapshot_indices))
 
     @cached_property
-    def day_terms(self) -> SatelliteFim:
-        """Satellite FIM terms at every epoch of the scenario (for day statistics)."""
-        return self.satellite_terms(np.arange(self.scenario.epochs_unix_s.size))
+    def gdop_data(self) -> ObjectiveData:
+        """The same with unit weights everywhere, for GDOP."""
+        return self._data(self.satellite_terms(self.snapshot_indices, True), unit_weights=True)
+
+    @cached_property
+    def day_data(self) -> ObjectiveData:
+        """The same at every epoch of the scenario (day statistics)."""
+        return self._data(self.satellite_terms(np.arange(self.scenario.epochs_unix_s.size)))
 
     # ------------------------------------------------------------------ constraints
+
+    def _declare(self, declaration: _Declaration) -> None:
+        lo, hi = self.count_bounds
+        counts = range(lo, hi + 1) if declaration.kind == "configuration" else None
+        d = declaration
+        self.constraints.add(d.constraint, d.kind, d.name, units=d.units, counts=counts)
+        self._set("_declarations", (*self._declarations, declaration))
 
     def _add(self, constraint: Callable[..., Any], kind: str, name: str | None, units: str) -> None:
         if name is None:
@@ -232,8 +343,7 @@ class PlacementProblem:
                     "a lambda constraint needs a name: prob.subject_to(lambda p: ..., "
                     "name='my_constraint')"
                 )
-        counts = range(self.n_haps[0], self.n_haps[1] + 1) if kind == "configuration" else None
-        self.constraints.add(constraint, kind, name, units=units, counts=counts)
+        self._declare(_Declaration(constraint, kind, name, units))
 
     def subject_to(
         self, constraint: Callable[[Any], Any], name: str | None = None, units: str = ""
@@ -259,9 +369,7 @@ class PlacementProblem:
 
     # ------------------------------------------------------------------ populations
 
-    def as_population(
-        self, population: Population | Sequence[ArrayLike] | ArrayLike, allow_empty: bool = False
-    ) -> Population:
+    def as_population(self, population: Configurations, allow_empty: bool = False) -> Population:
         """Coerce configurations to a :class:`Population` and check the counts.
 
         Accepts a :class:`Population`, one configuration as an (n, 3) ndarray, or a sequence
@@ -269,20 +377,16 @@ class PlacementProblem:
         """
         if not isinstance(population, Population):
             population = as_configurations(population)
-        lo = 0 if allow_empty else self.n_haps[0]
-        bad = (population.counts < lo) | (population.counts > self.n_haps[1])
+        n_min, n_max = self.count_bounds
+        lo = 0 if allow_empty else n_min
+        bad = (population.counts < lo) | (population.counts > n_max)
         if bad.any():
             raise InvalidInputError(
                 f"a configuration has {int(population.counts[bad][0])} HAPS; this problem allows "
-                f"{self.n_haps[0]}..{self.n_haps[1]} (set n_haps=(n_min, n_max) to change that)"
+                f"{n_min}..{n_max} (set n_min=..., n_max=... to change that)"
             )
-        if not np.all(
-            np.isfinite(
-                population.positions_ecef_m[
-                    np.arange(population.positions_ecef_m.shape[1]) < population.counts[:, None]
-                ]
-            )
-        ):
+        active = np.arange(population.positions_ecef_m.shape[1]) < population.counts[:, None]
+        if not np.all(np.isfinite(population.positions_ecef_m[active])):
             raise InvalidInputError("HAPS positions must be finite ECEF metres")
         return population
 
@@ -305,15 +409,11 @@ class PlacementProblem:
 
     # ------------------------------------------------------------------ objectives
 
-    def avg_peb(
-        self, population: Population | Sequence[ArrayLike] | ArrayLike, per_receiver: bool = False
-    ) -> Any:
+    def avg_peb(self, population: Configurations, per_receiver: bool = False) -> Any:
         """Average 3D PEB (metres) of each configuration over ROI receivers and snapshots."""
         return self._avg_peb(self.as_population(population, allow_empty=True), per_receiver)
 
-    def objective_value(
-        self, population: Population | Sequence[ArrayLike] | ArrayLike
-    ) -> NDArray[np.float64]:
+    def objective_value(self, population: Configurations) -> NDArray[np.float64]:
         """The problem's objective (metres) of each configuration: :meth:`avg_peb` for the
         method's, else as :attr:`objective` composes it."""
         return self._objective(self.as_population(population, allow_empty=True))
@@ -321,48 +421,61 @@ class PlacementProblem:
     def _objective(self, pop: Population) -> NDArray[np.float64]:
         if self.objective.is_method:
             return self._avg_peb(pop)
-        return objective_values(self, pop.positions_ecef_m, pop.counts)
+        return self.value_of(self.objective, pop)
+
+    def value_of(self, spec: ObjectiveSpec, population: Configurations) -> NDArray[np.float64]:
+        """The value of any objective ``spec`` (metres) of each configuration, on this
+        problem's snapshots, receivers and HAPS rule."""
+        pop = self.as_population(population, allow_empty=True)
+        return objective_values(self.objective_data, spec, pop.positions_ecef_m, pop.counts)
 
     def outage_peb(self, configuration: ArrayLike) -> dict[str, float]:
         """The method's average PEB with one HAPS removed: its worst and mean over the HAPS."""
         pop = self.as_population([configuration], allow_empty=True)
-        pos, counts = pop.positions_ecef_m, pop.counts
         return {
-            rule.removeprefix("n-1-"): float(
-                objective_values(self, pos, counts, ObjectiveSpec(outage=rule))[0]
-            )
+            rule.removeprefix("n-1-"): float(self.value_of(ObjectiveSpec(outage=rule), pop)[0])
             for rule in ("n-1-worst", "n-1-mean")
         }
 
-    def distribute(
-        self, executor: Executor | None, shard_receivers: int = DEFAULT_SHARD_RECEIVERS
-    ) -> None:
-        """Evaluate the average PEB with the ROI receivers in shards of ``shard_receivers``
-        on ``executor`` (see :mod:`hapsmodel.receiver_shards`); None: in one kernel call
-        again. Per-receiver values and GDOP stay in one call."""
-        if executor is None:
-            self._shards = None
-            return
-        psi = self.errors.information_weights()
-        mask = self.haps_mask_deg
-        self._shards = ReceiverShards(
-            self._sat, self.receivers, psi.haps_los, psi.haps_nlos, mask, executor, shard_receivers
-        )
+    def robustness(self, configuration: ArrayLike, drift: Drift | None = None) -> dict[str, Any]:
+        """What a planner asks of one configuration beyond its average 3D PEB.
+
+        The average horizontal and vertical bounds, the N-1 average PEB (worst and mean over
+        the HAPS removed; none for the satellites alone), the value of the problem's own
+        objective, and with ``drift`` the expected and worst average PEB under it, all in
+        metres over the problem's snapshots.
+        """
+        pop = self.as_population([configuration], allow_empty=True)
+
+        def value(spec: ObjectiveSpec) -> float:
+            return float(self.value_of(spec, pop)[0])
+
+        report: dict[str, Any] = {
+            "hpeb_m": value(ObjectiveSpec(metric="horizontal")),
+            "vpeb_m": value(ObjectiveSpec(metric="vertical")),
+            "objective": self.objective.to_dict(),
+            "objective_m": value(self.objective),
+            "n_minus_1": None,
+            "drift": None,
+        }
+        if pop.counts[0] > 0:
+            report["n_minus_1"] = {
+                "worst_m": value(ObjectiveSpec(outage="n-1-worst")),
+                "mean_m": value(ObjectiveSpec(outage="n-1-mean")),
+            }
+        if drift is not None:
+            report["drift"] = dict(drift.__dict__) | {
+                "expected_m": value(ObjectiveSpec(drift=with_statistic(drift, "expected"))),
+                "worst_m": value(ObjectiveSpec(drift=with_statistic(drift, "worst"))),
+            }
+        return report
 
     def _avg_peb(self, pop: Population, per_receiver: bool = False) -> Any:
         """:meth:`avg_peb` of a population :meth:`as_population` has checked."""
         if self._shards is not None and not per_receiver:
             return self._shards.avg_peb(pop.positions_ecef_m, pop.counts)
-        psi = self.errors.information_weights()
-        return population_objective(
-            self._sat,
-            self.receivers,
-            pop.positions_ecef_m,
-            pop.counts,
-            psi.haps_los,
-            psi.haps_nlos,
-            self.haps_mask_deg,
-            per_receiver=per_receiver,
+        return self.objective_data.average_peb(
+            pop.positions_ecef_m, pop.counts, per_receiver=per_receiver
         )
 
     def avg_peb_reference(self, configurations: Sequence[ArrayLike]) -> NDArray[np.float64]:
@@ -384,21 +497,12 @@ class PlacementProblem:
             self.haps_clock,
         )
 
-    def gdop(self, population: Population | Sequence[ArrayLike] | ArrayLike) -> Any:
+    def gdop(self, population: Configurations) -> Any:
         """Average GDOP (unit weights, available sources) over ROI receivers and snapshots."""
         pop = self.as_population(population, allow_empty=True)
-        return population_objective(
-            self._sat_unit,
-            self.receivers,
-            pop.positions_ecef_m,
-            pop.counts,
-            1.0,
-            1.0,
-            self.haps_mask_deg,
-            gdop=True,
-        )
+        return self.gdop_data.average_peb(pop.positions_ecef_m, pop.counts, gdop=True)
 
-    def evaluate(self, population: Population | Sequence[ArrayLike] | ArrayLike) -> Evaluation:
+    def evaluate(self, population: Configurations) -> Evaluation:
         """Objectives and constraint amounts of a whole population in one batched call."""
         pop = self.as_population(population, allow_empty=True)
         violations = self.constraints.violations(pop.positions_ecef_m, pop.counts)
@@ -406,8 +510,8 @@ class PlacementProblem:
         # is ConstraintSet.total_violation / is_feasible without evaluating everything again
         total = np.sum(list(violations.values()), axis=0)
         return Evaluation(
-            avg_peb_m=self._objective(pop),
-            n_haps=pop.counts.copy(),
+            objective_m=self._objective(pop),
+            counts=pop.counts.copy(),
             violations=violations,
             total_violation=total,
             feasible=total == 0.0,
@@ -432,63 +536,24 @@ class PlacementProblem:
         return project_configuration(pos, self.constraints)
 
     def elite(
-        self, avg_peb_m: ArrayLike, n_haps: ArrayLike, feasible: ArrayLike | None = None
+        self, objective_m: ArrayLike, counts: ArrayLike, feasible: ArrayLike | None = None
     ) -> Elite:
-        """The decision rule: fewest HAPS with average PEB <= tau, then the lowest PEB.
+        """The decision rule: fewest HAPS with an objective value <= tau, then the lowest.
 
-        If no (feasible) candidate meets tau, the lowest-PEB one is returned, flagged.
+        If no (feasible) candidate meets tau, the lowest one is returned, flagged.
         """
-        peb_m = np.asarray(avg_peb_m, float)
-        counts = np.asarray(n_haps, np.int64)
-        ok = np.ones(peb_m.size, bool) if feasible is None else np.asarray(feasible, bool)
-        if peb_m.size == 0:
+        values_m = np.asarray(objective_m, float)
+        counts = np.asarray(counts, np.int64)
+        ok = np.ones(values_m.size, bool) if feasible is None else np.asarray(feasible, bool)
+        if values_m.size == 0:
             raise InvalidInputError("the elite rule needs at least one candidate")
-        meets = ok & (peb_m <= self.threshold_m)
+        meets = ok & (values_m <= self.threshold_m)
         pool = np.flatnonzero(meets if meets.any() else ok if ok.any() else np.ones_like(ok))
         key = (
-            np.lexsort((peb_m[pool], counts[pool]))
+            np.lexsort((values_m[pool], counts[pool]))
             if meets.any()
-            else np.argsort(peb_m[pool], kind="stable")
+            else np.argsort(values_m[pool], kind="stable")
         )
         i = int(pool[key[0]])
-        return Elite(i, int(counts[i]), float(peb_m[i]), bool(meets.any()), bool(ok[i]))
+        return Elite(i, int(counts[i]), float(values_m[i]), bool(meets.any()), bool(ok[i]))
 
-
-def _count_bounds(
-    given: tuple[int | None, int | None] | None, default: tuple[int, int]
-) -> tuple[int, int]:
-    """``(n_min, n_max)`` from the given bounds, None bounds taking the default ones."""
-    try:
-        lo, hi = (None, None) if given is None else given
-    except (TypeError, ValueError):
-        raise InvalidInputError(
-            f"n_haps must be a pair (n_min, n_max) of HAPS counts, got {given!r}"
-        ) from None
-    bounds = []
-    for value, fallback in zip((lo, hi), default, strict=True):
-        if value is None:
-            value = fallback
-        if isinstance(value, bool) or not isinstance(value, int | np.integer):
-            raise InvalidInputError(
-                f"n_haps must hold whole HAPS counts (n_min, n_max), got {given!r}"
-            )
-        bounds.append(int(value))
-    if not 1 <= bounds[0] <= bounds[1]:
-        raise InvalidInputError(
-            f"the HAPS count bounds must satisfy 1 <= n_min <= n_max, got n_min={bounds[0]}, "
-            f"n_max={bounds[1]}; give n_min <= n_max"
-        )
-    return bounds[0], bounds[1]
-
-
-def _threshold(value: Any) -> float:
-    """The PEB threshold tau as a positive, finite number of metres."""
-    try:
-        tau = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(
-            f"threshold_m must be a positive number of metres, got {value!r}"
-        ) from None
-    if not (np.isfinite(tau) and tau > 0):
-        raise InvalidInputError(f"threshold_m must be a positive number of metres, got {value}")
-    return tau

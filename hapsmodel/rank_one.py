@@ -94,12 +94,12 @@ class CurrentFim:
         haps_ecef_m: NDArray[np.float64],
         psi_los: float,
         psi_nlos: float,
-        elevation_mask_deg: float,
+        haps_mask_deg: float,
     ) -> CurrentFim:
         """The FIM of satellites (terms (10, T, R)) plus HAPS at ``haps_ecef_m`` (H, 3):
         the HAPS terms of every receiver added to every snapshot, as the objective does."""
         pos = np.asarray(haps_ecef_m, float).reshape(1, -1, 3)
-        weights = (psi_los, psi_nlos, elevation_mask_deg)
+        weights = (psi_los, psi_nlos, haps_mask_deg)
         hc = group_terms(receivers, pos, np.array([pos.shape[1]]), *weights)[0]
         return cls.from_terms(np.asarray(satellite_terms, float) + hc[:, None, :])
 
@@ -202,7 +202,7 @@ def candidate_means(
     candidates_ecef_m: NDArray[np.float64],
     psi_los: float,
     psi_nlos: float,
-    elevation_mask_deg: float,
+    haps_mask_deg: float,
     screen: bool = False,
 ) -> NDArray[np.float64]:
     """Average PEB over receivers and snapshots after adding each candidate alone.
@@ -217,7 +217,7 @@ def candidate_means(
         Candidate HAPS positions, ECEF metres.
     psi_los, psi_nlos : float
         HAPS information weights (1/m^2).
-    elevation_mask_deg : float
+    haps_mask_deg : float
         A candidate below this elevation at a receiver is unavailable to it.
     screen : bool
         Float32 updates of the regular receiver-snapshots (see the module notes): about 1.7x
@@ -230,7 +230,7 @@ def candidate_means(
     """
     cand = np.ascontiguousarray(candidates_ecef_m, float).reshape(-1, 3)
     out = np.empty(len(cand))
-    sin_mask = float(np.sin(np.radians(elevation_mask_deg)))
+    sin_mask = float(np.sin(np.radians(haps_mask_deg)))
     if screen:
         inv, peb_sq = current.inverse_f32, current.peb_sq_f32
     else:

@@ -16,13 +16,13 @@ snapshots), and each task receives only the population's positions.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.executor import Executor, Shared
-from hapsmodel.objective import ReceiverSet, population_objective
+from hapsmodel.objective_data import ObjectiveData
 from hapsmodel.peb import SatelliteFim
 from hapsmodel.validation import whole_number
 
@@ -33,36 +33,14 @@ DEFAULT_SHARD_RECEIVERS = 20_000
 snapshots: about 1 s) dwarfs its scheduling cost."""
 
 
-@dataclass(frozen=True)
-class _Shard:
-    """One shard's inputs to the objective kernel."""
-
-    satellites: SatelliteFim
-    receivers: ReceiverSet
-
-
-@dataclass(frozen=True)
-class _Weights:
-    """The HAPS information weights and elevation mask of the objective."""
-
-    psi_los: float
-    psi_nlos: float
-    elevation_mask_deg: float
-
-
 class ReceiverShards:
     """The objective of a problem, evaluated shard by shard on an executor.
 
     Parameters
     ----------
-    satellites : SatelliteFim
-        Satellite terms (10, T, R) of the ROI receivers.
-    receivers : ReceiverSet
-        The same R receivers.
-    psi_los, psi_nlos : float
-        HAPS information weights (1/m^2).
-    elevation_mask_deg : float
-        A HAPS below this elevation at a receiver is unavailable to it.
+    data : ObjectiveData
+        The problem's objective inputs (satellite terms of the ROI receivers, the receivers,
+        the HAPS weights and mask).
     executor : Executor
         Where the shards run (scattered to it once, here).
     shard_receivers : int
@@ -71,21 +49,17 @@ class ReceiverShards:
 
     def __init__(
         self,
-        satellites: SatelliteFim,
-        receivers: ReceiverSet,
-        psi_los: float,
-        psi_nlos: float,
-        elevation_mask_deg: float,
+        data: ObjectiveData,
         executor: Executor,
         shard_receivers: int = DEFAULT_SHARD_RECEIVERS,
     ) -> None:
+        n_receivers = data.receivers.n
         self.shard_receivers = whole_number("shard_receivers", shard_receivers, 1)
-        self.bounds = np.append(np.arange(0, receivers.n, self.shard_receivers), receivers.n)
-        self.n_cells = satellites.n_snapshots * receivers.n
-        shards = [_cut(satellites, receivers, lo, hi) for lo, hi in self.spans]
-        weights = _Weights(float(psi_los), float(psi_nlos), float(elevation_mask_deg))
+        self.bounds = np.append(np.arange(0, n_receivers, self.shard_receivers), n_receivers)
+        self.n_cells = data.satellites.n_snapshots * n_receivers
+        shards = [_cut(data, lo, hi) for lo, hi in self.spans]
         self.executor = executor
-        self._shared: Shared = executor.scatter((shards, weights))
+        self._shared: Shared = executor.scatter(shards)
 
     @property
     def spans(self) -> list[tuple[int, int]]:
@@ -105,26 +79,20 @@ class ReceiverShards:
         return total / self.n_cells
 
 
-def _cut(satellites: SatelliteFim, receivers: ReceiverSet, lo: int, hi: int) -> _Shard:
+def _cut(data: ObjectiveData, lo: int, hi: int) -> ObjectiveData:
     """The shard of receivers ``lo:hi`` as contiguous arrays."""
-    return _Shard(SatelliteFim(satellites.terms[:, :, lo:hi]), receivers.subset(slice(lo, hi)))
+    return dataclasses.replace(
+        data,
+        satellites=SatelliteFim(data.satellites.terms[:, :, lo:hi]),
+        receivers=data.receivers.subset(slice(lo, hi)),
+    )
 
 
 def _shard_sum(
-    item: tuple[int, NDArray[np.float64], NDArray[np.int64]],
-    shared: tuple[list[_Shard], _Weights],
+    item: tuple[int, NDArray[np.float64], NDArray[np.int64]], shards: list[ObjectiveData]
 ) -> NDArray[np.float64]:
     """Sum of the PEB over one shard's receiver-snapshots for every individual (a task)."""
     index, positions, counts = item
-    shards, w = shared
     shard = shards[index]
-    mean = population_objective(
-        shard.satellites,
-        shard.receivers,
-        positions,
-        counts,
-        w.psi_los,
-        w.psi_nlos,
-        w.elevation_mask_deg,
-    )
+    mean = shard.average_peb(positions, counts)
     return mean * (shard.satellites.n_snapshots * shard.receivers.n)

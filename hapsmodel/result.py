@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.exceptions import DataFileError, ErrorModelError, InvalidInputError
+from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.result_file import (
     POSITION_KEYS,
@@ -36,10 +36,11 @@ from hapsmodel.files.result_file import (
     read_states,
     write_result_file,
 )
-from hapsmodel.problem import Elite, PlacementProblem
-from hapsmodel.ranging import ErrorPreset
+from hapsmodel.population import Elite
+from hapsmodel.problem import PlacementProblem
+from hapsmodel.problem_settings import ProblemSettings
 from hapsmodel.result_table import result_dataframe
-from hapsmodel.robust_objective import ObjectiveSpec
+from hapsmodel.scenario import Scenario
 from hapsmodel.validation import one_of
 
 __all__ = [
@@ -49,8 +50,6 @@ __all__ = [
     "FinalPopulation",
     "Result",
     "ResultFile",
-    "problem_from_settings",
-    "problem_settings",
     "read_checkpoint",
     "read_results",
     "write_results",
@@ -250,8 +249,14 @@ class ResultFile:
     seed, generation, generations, checkpoint_every : int
         The run's seed, steps completed by every solver, steps planned, checkpoint interval.
     scenario_file, scenario_sha256 : str
-    problem : dict
-        :func:`problem_settings` of the problem solved.
+    settings : ProblemSettings
+        The settings of the problem solved (:meth:`ProblemSettings.from_dict` of the recorded
+        ones: a file written before a setting existed reads as what it was made with).
+    snapshot_indices : tuple of int
+        The epochs the problem ran over.
+    snapshots_reselected : bool
+        Whether the worst snapshots were re-selected under an error model other than the
+        scenario's.
     versions : dict
     hapsmodel_version, written_utc : str
     results : dict of str -> Result
@@ -271,7 +276,9 @@ class ResultFile:
     checkpoint_every: int
     scenario_file: str
     scenario_sha256: str
-    problem: dict[str, Any]
+    settings: ProblemSettings
+    snapshot_indices: tuple[int, ...]
+    snapshots_reselected: bool
     versions: dict[str, str]
     hapsmodel_version: str
     written_utc: str
@@ -289,6 +296,18 @@ class ResultFile:
             If the file holds no checkpoint state for one of its solvers.
         """
         return Checkpoint(self.results, read_states(self.path), self.status)
+
+    def make_problem(self, scenario: Scenario) -> PlacementProblem:
+        """The problem the run solved, over ``scenario`` (the file's scenario: check its
+        SHA-256 first), with the built-in constraints (user constraints are not recorded).
+
+        Raises
+        ------
+        DataFileError
+            If the recorded settings do not make a problem of this scenario, or one over other
+            snapshots than the recorded ones.
+        """
+        return PlacementProblem.from_settings(scenario, self.settings, self.snapshot_indices)
 
 
 @dataclass(frozen=True)
@@ -319,44 +338,6 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
         If the file is unreadable or holds no checkpoint state for one of its solvers.
     """
     return read_results(path).checkpoint()
-
-
-def problem_settings(problem: PlacementProblem) -> dict[str, Any]:
-    """The problem's settings as plain values: count bounds, tau, error model, snapshots.
-
-    With the scenario, :func:`problem_from_settings` rebuilds the same problem. User
-    constraints (CasADi functions) are not recorded.
-    """
-    return {
-        "n_min": int(problem.n_haps[0]),
-        "n_max": int(problem.n_haps[1]),
-        "threshold_m": float(problem.threshold_m),
-        "errors": problem.errors.to_dict(),
-        "snapshots": [int(i) for i in problem.snapshot_indices],
-        "haps_availability": problem.haps_availability,
-        "snapshots_reselected": bool(problem.snapshots_reselected),
-        "objective": problem.objective.to_dict(),
-        "haps_clock": problem.haps_clock,
-    }
-
-
-def problem_from_settings(scenario: Any, settings: dict[str, Any]) -> PlacementProblem:
-    """A :class:`~hapsmodel.problem.PlacementProblem` from :func:`problem_settings` output."""
-    try:
-        return PlacementProblem(
-            scenario,
-            n_haps=(int(settings["n_min"]), int(settings["n_max"])),
-            errors=ErrorPreset.from_dict(settings["errors"]),
-            snapshots=[int(i) for i in settings["snapshots"]],
-            threshold_m=float(settings["threshold_m"]),
-            # files written before the setting existed were made under the per-receiver rule
-            haps_availability=str(settings.get("haps_availability", "receiver")),
-            # files written before objectives existed were made for the method's
-            objective=ObjectiveSpec.from_dict(settings.get("objective") or {}),
-            haps_clock=str(settings.get("haps_clock", "gps")),
-        )
-    except (KeyError, TypeError, ValueError, ErrorModelError, InvalidInputError) as err:
-        raise DataFileError(f"the recorded problem settings are unusable ({err})") from None
 
 
 def write_results(
@@ -428,7 +409,7 @@ def write_results(
         "scenario_file": Path(scenario_path).name,
         "scenario_relpath": _relative(scenario_path, path),
         "scenario_sha256": file_sha256(scenario_path),
-        "problem": problem_settings(problem),
+        "problem": problem.record(),
         "versions": dict(first.versions),
         "written_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
@@ -446,7 +427,7 @@ def _relative(scenario_path: str | Path, result_path: str | Path) -> str:
 
 
 def _check_result(name: str, result: Result, problem: PlacementProblem) -> None:
-    n_min, n_max = problem.n_haps
+    n_min, n_max = problem.count_bounds
     X, counts, F = np.asarray(result.X, float), np.asarray(result.counts), np.asarray(result.F)
     k = counts.shape[0] if counts.ndim == 1 else -1
     ok = (
@@ -492,4 +473,18 @@ def read_results(path: str | Path) -> ResultFile:
         except InvalidInputError as err:
             raise DataFileError(f"result file {path}: solver {name!r}: {err}") from None
     info.pop("options")
-    return ResultFile(path=str(path), results=results, **info)
+    record = info.pop("problem")
+    try:
+        settings = ProblemSettings.from_dict(record)
+    except InvalidInputError as err:
+        raise DataFileError(f"result file {path}: {err}") from None
+    # files written before the settings were typed recorded the indices as `snapshots`
+    indices = record.get("snapshot_indices", record.get("snapshots"))
+    return ResultFile(
+        path=str(path),
+        results=results,
+        settings=settings,
+        snapshot_indices=tuple(int(i) for i in indices),
+        snapshots_reselected=bool(record.get("snapshots_reselected", False)),
+        **info,
+    )

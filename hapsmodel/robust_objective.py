@@ -27,15 +27,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel import geodesy
-from hapsmodel.epoch_values import METRICS, snapshot_means
+from hapsmodel.epoch_values import METRICS
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.objective_data import ObjectiveData
 from hapsmodel.validation import one_of, real_number, whole_number
 
-PlacementProblem = Any
-"""A :class:`hapsmodel.problem.PlacementProblem` (which imports this module, so it is not
-imported here)."""
-
-__all__ = ["OUTAGES", "Drift", "ObjectiveSpec", "objective_values", "robustness"]
+__all__ = ["OUTAGES", "Drift", "ObjectiveSpec", "objective_values", "with_statistic"]
 
 _METRIC_WORDS = {"3d": "3d", "peb": "3d", "horizontal": "horizontal", "hpeb": "horizontal",
                  "vertical": "vertical", "vpeb": "vertical"}  # fmt: skip
@@ -168,6 +165,17 @@ class ObjectiveSpec:
             words.append(f"drift {d.radius_m:g} m / +-{d.vertical_m:g} m ({d.statistic}, {d.rule})")
         return ", ".join(words)
 
+    def words(self) -> str:
+        """The spec as the words :meth:`parse` reads back (``peb`` for the method's), e.g.
+        ``hpeb,p95,n-1-worst``; a drift's rule and sizes other than the defaults are not
+        words: they show as ``drift=...`` with the radius, band and statistic only."""
+        metric = {"3d": "peb", "horizontal": "hpeb", "vertical": "vpeb"}[self.metric]
+        words = [metric] + [w for w in (self.epochs, self.outage) if w not in ("mean", "none")]
+        if self.drift is not None:
+            d = self.drift
+            words.append(f"drift={d.radius_m:g}:{d.vertical_m:g}:{d.statistic}")
+        return ",".join(words)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain values, for result files and JSON."""
         drift = None if self.drift is None else dict(self.drift.__dict__)
@@ -233,37 +241,31 @@ def _word(word: str) -> tuple[str, Any]:
 
 
 def _epoch_values(
-    problem: PlacementProblem, spec: ObjectiveSpec, pos: NDArray, counts: NDArray
+    data: ObjectiveData, spec: ObjectiveSpec, pos: NDArray, counts: NDArray
 ) -> NDArray:
     """Each configuration's value under the spec's metric and epoch statistic, (P,)."""
-    psi = problem.errors.information_weights()
-    per_snapshot = snapshot_means(
-        problem._sat, problem.receivers, pos, counts, psi.haps_los, psi.haps_nlos,
-        problem.haps_mask_deg, spec.metric,
-    )  # fmt: skip
+    per_snapshot = data.snapshot_means(pos, counts, spec.metric)
     q = spec.percentile()
     if q is None:
         return per_snapshot.mean(axis=1)
     return np.percentile(per_snapshot, q, axis=1)
 
 
-def _drifted(
-    problem: PlacementProblem, spec: ObjectiveSpec, pos: NDArray, counts: NDArray
-) -> NDArray:
+def _drifted(data: ObjectiveData, spec: ObjectiveSpec, pos: NDArray, counts: NDArray) -> NDArray:
     drift = spec.drift
     if drift is None:
-        return _epoch_values(problem, spec, pos, counts)
+        return _epoch_values(data, spec, pos, counts)
     offsets_enu, weights = drift.displacements_enu_m(pos.shape[1])
     # rows past a configuration's count are padding, never read: any frame will do there
     padding = np.arange(pos.shape[1])[None, :] >= counts[:, None]
-    framed = np.where(padding[..., None], problem.region.center_ecef_m, pos)
+    framed = np.where(padding[..., None], data.center_ecef_m, pos)
     lat_deg, lon_deg, _ = geodesy.ecef_to_lla(framed.reshape(-1, 3))
     rotation = geodesy.enu_rotation(lat_deg, lon_deg).reshape(*pos.shape[:2], 3, 3)
     # (Q, P, H, 3): each HAPS moved in its own east/north/up frame
     moved = framed[None] + np.einsum("phji,qhj->qphi", rotation, offsets_enu)
     n_q, n_p = moved.shape[:2]
     flat = moved.reshape(n_q * n_p, *pos.shape[1:])
-    values = _epoch_values(problem, spec, flat, np.tile(counts, n_q))
+    values = _epoch_values(data, spec, flat, np.tile(counts, n_q))
     values = values.reshape(n_q, n_p)
     return weights @ values if drift.statistic == "expected" else values.max(axis=0)
 
@@ -283,29 +285,28 @@ def _without_one(pos: NDArray, counts: NDArray) -> tuple[NDArray, NDArray, NDArr
 
 
 def objective_values(
-    problem: PlacementProblem, pos: NDArray, counts: NDArray, spec: ObjectiveSpec | None = None
+    data: ObjectiveData, spec: ObjectiveSpec, pos: NDArray, counts: NDArray
 ) -> NDArray:
-    """The objective ``spec`` (default :attr:`PlacementProblem.objective`) of every
-    configuration.
+    """The objective ``spec`` of every configuration.
 
     Parameters
     ----------
-    problem : PlacementProblem
+    data : ObjectiveData
+        The problem's objective inputs (its snapshots, receivers and HAPS rule).
+    spec : ObjectiveSpec
     pos : ndarray (P, H, 3)
         HAPS positions, ECEF metres (rows past ``counts[p]`` unused).
     counts : ndarray (P,) int
-    spec : ObjectiveSpec, optional
 
     Returns
     -------
     ndarray (P,)
         Metres; +inf where some receiver's FIM is singular.
     """
-    spec = problem.objective if spec is None else spec
     if spec.outage == "none":
-        return _drifted(problem, spec, pos, counts)
+        return _drifted(data, spec, pos, counts)
     variants, kept, owner = _without_one(pos, counts)
-    values = _drifted(problem, spec, variants, kept)
+    values = _drifted(data, spec, variants, kept)
     out = np.empty(len(counts))
     for p in range(len(counts)):
         mine = values[owner == p]
@@ -313,42 +314,6 @@ def objective_values(
     return out
 
 
-def robustness(
-    problem: PlacementProblem, configuration: NDArray, drift: Drift | None = None
-) -> dict[str, Any]:
-    """What a planner asks of one configuration beyond its average 3D PEB.
-
-    The average horizontal and vertical bounds, the N-1 average PEB (worst and mean over the
-    HAPS removed; none for the satellites alone), the value of the problem's own objective,
-    and with ``drift`` the expected and worst average PEB under it, all in metres over the
-    problem's snapshots.
-    """
-    pop = problem.as_population([configuration], allow_empty=True)
-    pos, counts = pop.positions_ecef_m, pop.counts
-
-    def value(spec: ObjectiveSpec) -> float:
-        return float(objective_values(problem, pos, counts, spec)[0])
-
-    report: dict[str, Any] = {
-        "hpeb_m": value(ObjectiveSpec(metric="horizontal")),
-        "vpeb_m": value(ObjectiveSpec(metric="vertical")),
-        "objective": problem.objective.to_dict(),
-        "objective_m": value(problem.objective),
-        "n_minus_1": None,
-        "drift": None,
-    }
-    if counts[0] > 0:
-        report["n_minus_1"] = {
-            "worst_m": value(ObjectiveSpec(outage="n-1-worst")),
-            "mean_m": value(ObjectiveSpec(outage="n-1-mean")),
-        }
-    if drift is not None:
-        report["drift"] = dict(drift.__dict__) | {
-            "expected_m": value(ObjectiveSpec(drift=_with(drift, "expected"))),
-            "worst_m": value(ObjectiveSpec(drift=_with(drift, "worst"))),
-        }
-    return report
-
-
-def _with(drift: Drift, statistic: str) -> Drift:
+def with_statistic(drift: Drift, statistic: str) -> Drift:
+    """The same drift with another statistic (``"expected"`` or ``"worst"``)."""
     return Drift(**(dict(drift.__dict__) | {"statistic": statistic}))

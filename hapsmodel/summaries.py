@@ -15,8 +15,9 @@ import numpy as np
 from hapsmodel.day import day_comparison
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.problem import PlacementProblem
+from hapsmodel.problem_settings import ProblemSettings
 from hapsmodel.result import Result, ResultFile
-from hapsmodel.robust_objective import Drift, ObjectiveSpec, robustness
+from hapsmodel.robust_objective import Drift, ObjectiveSpec
 from hapsmodel.scenario import Scenario
 
 __all__ = [
@@ -163,11 +164,8 @@ def format_scenario_summary(s: dict[str, Any]) -> str:
 def evaluation_report(
     scenario: Scenario,
     haps: list[tuple[float, float, float]],
-    errors: str | None,
-    haps_availability: str = "center",
-    objective: ObjectiveSpec | None = None,
+    settings: ProblemSettings | None = None,
     drift: Drift | None = None,
-    haps_clock: str = "gps",
 ) -> dict[str, Any]:
     """What ``hapsmodel evaluate`` reports, as plain JSON-able values.
 
@@ -176,24 +174,13 @@ def evaluation_report(
     scenario : Scenario
     haps : list of (az_deg, el_deg, alt_m)
         HAPS seen from the region centre; empty for the satellites alone.
-    errors : str or None
-        Error-model preset (default the scenario's).
-    haps_availability : str
-        ``"center"`` or ``"receiver"`` (see :class:`~hapsmodel.problem.PlacementProblem`).
-    objective : ObjectiveSpec, optional
-        Also report this objective's value (default the method's).
+    settings : ProblemSettings, optional
+        The problem's settings (default the method's, with the scenario's error model); its
+        objective's value is reported too.
     drift : Drift, optional
         Also report the expected and worst average PEB under this drift.
-    haps_clock : str
-        ``"gps"`` or ``"own"`` (see :class:`~hapsmodel.problem.PlacementProblem`).
     """
-    problem = PlacementProblem(
-        scenario,
-        errors=errors,
-        haps_availability=haps_availability,
-        objective=objective or ObjectiveSpec(),
-        haps_clock=haps_clock,
-    )
+    problem = PlacementProblem(scenario, settings)
     if not np.all(np.isfinite(np.asarray(haps, float))):
         raise InvalidInputError(
             "every HAPS needs finite AZ_DEG,EL_DEG,ALT_M numbers, e.g. 120,45,20000"
@@ -222,7 +209,7 @@ def evaluation_report(
         "haps_clock": problem.haps_clock,
         "snapshots": [int(i) for i in problem.snapshot_indices],
         "hint": _altitude_hint(haps, violations),
-        "beyond": robustness(problem, config, drift),
+        "beyond": problem.robustness(config, drift),
     }
 
 
@@ -254,7 +241,7 @@ def elite_robustness_lines(problem: PlacementProblem, run: ResultFile) -> list[s
             continue
         config = result.configuration(result.elite.index).ecef_m
         lines.append(f"elite {name}, beyond the method:")
-        lines += [f"  {line}" for line in _beyond_lines(robustness(problem, config))]
+        lines += [f"  {line}" for line in _beyond_lines(problem.robustness(config))]
     return lines
 
 
@@ -330,8 +317,8 @@ def _elite_summary(result: Result) -> dict[str, Any] | None:
 
 def result_summary(run: ResultFile) -> dict[str, Any]:
     """The figures ``hapsmodel info`` reports for a result file (plain JSON-able values)."""
-    problem = run.problem
-    n_max = int(problem["n_max"])
+    settings = run.settings
+    n_max = int(settings.n_max)  # type: ignore[arg-type]
     names = run.solvers
     first = run.results[names[0]].options
     runs = {
@@ -357,15 +344,15 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
         "pop_size": first.get("pop_size"),
         "checkpoint_every": run.checkpoint_every,
         "problem": {
-            "n_min": problem["n_min"],
+            "n_min": settings.n_min,
             "n_max": n_max,
-            "threshold_m": problem["threshold_m"],
-            "errors": problem["errors"]["name"],
-            "snapshots": len(problem["snapshots"]),
-            "haps_availability": problem.get("haps_availability", "receiver"),
-            "snapshots_reselected": bool(problem.get("snapshots_reselected", False)),
-            "objective": ObjectiveSpec.from_dict(problem.get("objective") or {}).describe(),
-            "haps_clock": problem.get("haps_clock", "gps"),
+            "threshold_m": settings.threshold_m,
+            "errors": settings.errors_name,
+            "snapshots": len(run.snapshot_indices),
+            "haps_availability": settings.haps_availability,
+            "snapshots_reselected": run.snapshots_reselected,
+            "objective": settings.objective.describe(),
+            "haps_clock": settings.haps_clock,
         },
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},

@@ -14,7 +14,7 @@ the number of steps after the first):
   library's fixed 0.5), PM mutates each variable with probability ``p_m``; binary tournament
   by Pareto dominance with constraints, survival by rank and crowding.
 * ``platypus-nsga3`` - :class:`platypus.NSGAIII` with the same operator; Das-Dennis reference
-  points of :func:`~hapsmodel.solvers.nsga3.default_partitions` (``pop_size`` points for two
+  points of :func:`~hapsmodel.solvers.shared.default_partitions` (``pop_size`` points for two
   objectives) and the population size set to ``pop_size`` (the library would round the
   number of points up to a multiple of 4).
 * ``platypus-omopso`` - :class:`platypus.OMOPSO` with ``p_m`` as its mutation probability per
@@ -72,9 +72,9 @@ from platypus import (
 
 from hapsmodel.solvers.base import SolverOptions
 from hapsmodel.solvers.baselines import LibrarySolver
-from hapsmodel.solvers.nsga3 import default_partitions
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
+from hapsmodel.solvers.shared import default_partitions
 
 __all__ = ["PlatypusNSGA2", "PlatypusNSGA3", "PlatypusOMOPSO", "PlatypusSMPSO"]
 

@@ -1,8 +1,9 @@
 """Batches of independent solver runs on an executor, e.g. a solver x seed comparison matrix.
 
 A :class:`RunJob` names one run: the solver, its options (the seed among them), the scenario
-it runs on (an index into the batch's scenarios) and the problem's settings (HAPS count bounds,
-error preset, PEB threshold). :func:`run_batch` checks every job before any work starts,
+it runs on (an index into the batch's scenarios) and the problem's
+:class:`~hapsmodel.problem_settings.ProblemSettings` (every setting; None fields take the
+scenario's). :func:`run_batch` checks every job before any work starts,
 scatters each scenario to the executor's workers once, runs each job as one task - the worker
 builds the :class:`~hapsmodel.problem.PlacementProblem` from its scenario and the settings and
 calls :func:`hapsmodel.solvers.run.run` with that one solver - and returns the results in job
@@ -31,6 +32,7 @@ scenario's problem with the built-in constraints (elevation mask, altitude band)
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,10 +40,11 @@ from typing import Any
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, InProcess
 from hapsmodel.problem import PlacementProblem
+from hapsmodel.problem_settings import ProblemSettings
 from hapsmodel.result import Result
 from hapsmodel.scenario import Scenario
-from hapsmodel.solvers.registry import solver_info
 from hapsmodel.solvers.run import run, solver_options
+from hapsmodel.solvers.warm_start import check_warm_start, warm_start_options
 
 __all__ = ["JobFailure", "RunJob", "run_batch"]
 
@@ -56,12 +59,8 @@ class RunJob:
         A registered solver name.
     options : dict
         Its options (``seed``, ``generations``, ...); unknown keys are refused.
-    n_haps : (int, int) or None
-        HAPS count bounds; None: the scenario's.
-    errors : str or None
-        Error-model preset; None: the scenario's.
-    threshold_m : float or None
-        PEB threshold of the elite rule; None: the scenario's.
+    settings : ProblemSettings
+        The problem's settings (None fields: the scenario's).
     scenario : int
         Index of the job's scenario among those given to :func:`run_batch` (0: the first).
     warm_start : str or None
@@ -73,18 +72,14 @@ class RunJob:
 
     solver: str
     options: dict[str, Any] = field(default_factory=dict)
-    n_haps: tuple[int | None, int | None] | None = None
-    errors: str | None = None
-    threshold_m: float | None = None
+    settings: ProblemSettings = field(default_factory=ProblemSettings)
     scenario: int = 0
     warm_start: str | None = None
     warm_options: dict[str, Any] = field(default_factory=dict)
 
     def problem(self, scenario: Scenario) -> PlacementProblem:
         """The job's placement problem over ``scenario``."""
-        return PlacementProblem(
-            scenario, n_haps=self.n_haps, errors=self.errors, threshold_m=self.threshold_m
-        )
+        return PlacementProblem(scenario, self.settings)
 
 
 @dataclass(frozen=True)
@@ -152,7 +147,7 @@ def run_batch(
             )
         job.problem(scenarios[job.scenario])
         solver_options([job.solver], {job.solver: job.options})
-        _check_warm_start(job)
+        check_warm_start([job.solver], job.warm_start, job.warm_options)
     executor = InProcess() if executor is None else executor
     task = _run_job_captured if capture_errors else _run_job
     shared = [executor.scatter(scenario) for scenario in scenarios]
@@ -172,30 +167,19 @@ def run_batch(
     return outcomes
 
 
-def _check_warm_start(job: RunJob) -> None:
-    if job.warm_start is None:
-        return
-    if job.warm_start != "sdp":
-        raise InvalidInputError(f"unknown warm start {job.warm_start!r}; the one offered is sdp")
-    if not solver_info(job.solver).accepts_warm_start:
-        raise InvalidInputError(f"solver {job.solver!r} takes no warm start; drop +sdp")
-    solver_options(["sdp"], {"sdp": job.warm_options})
-
-
 def _warm_key(job: RunJob) -> tuple[Any, ...] | None:
     """What identifies a job's SDP run (None: no warm start); equal keys, equal runs."""
     if job.warm_start is None:
         return None
     options = _warm_job(job).options
-    settings = (job.scenario, job.n_haps, job.errors, job.threshold_m)
-    return (*settings, repr(sorted(options.items())))
+    settings = json.dumps(job.settings.to_dict(), sort_keys=True)
+    return (job.scenario, settings, repr(sorted(options.items())))
 
 
 def _warm_job(job: RunJob) -> RunJob:
     """The SDP run whose configurations warm-start ``job``: its warm options and seed."""
-    seed = {"seed": job.options["seed"]} if "seed" in job.options else {}
-    return RunJob("sdp", {**job.warm_options, **seed}, job.n_haps, job.errors, job.threshold_m,
-                  job.scenario)  # fmt: skip
+    options = warm_start_options(job.warm_options, job.options.get("seed"))
+    return RunJob(str(job.warm_start), options, job.settings, job.scenario)
 
 
 def _run_job(job: RunJob, *scenarios: Scenario, warm: Result | None = None) -> Result:

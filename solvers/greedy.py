@@ -32,8 +32,6 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.compiled_constraint import FEASIBILITY_TOL
-from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
 from hapsmodel.objective import ReceiverSet
@@ -42,6 +40,7 @@ from hapsmodel.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of
+from hapsmodel.solvers.shared import allowed
 from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = ["SCREEN_CHECK", "SCREEN_MARGIN", "Greedy", "GreedyOptions", "allowed"]
@@ -315,19 +314,19 @@ class _CandidateValues:
         chosen_m: NDArray[np.float64],
         haps_allowed: NDArray[np.bool_] | None,
     ) -> None:
-        psi = problem.errors.information_weights()
+        data = problem.objective_data
         self.problem, self.chosen_m, self.haps_allowed = problem, chosen_m, haps_allowed
-        self.weights = (psi.haps_los, psi.haps_nlos, problem.haps_mask_deg)
+        self.receivers, self.weights = data.receivers, data.haps_weights
         self.current = CurrentFim.with_haps(
-            problem._sat.terms, problem.receivers, chosen_m, *self.weights
+            data.satellites.terms, data.receivers, chosen_m, *self.weights
         )
 
     def kernel_inputs(self) -> tuple[CurrentFim, ReceiverSet, tuple[float, float, float]]:
         """What :func:`candidate_means` needs besides the candidates (sent to workers)."""
-        return self.current, self.problem.receivers, self.weights
+        return self.current, self.receivers, self.weights
 
     def __call__(self, indices: NDArray[np.int64], candidates_m: NDArray) -> NDArray[np.float64]:
-        values = candidate_means(self.current, self.problem.receivers, candidates_m, *self.weights)
+        values = candidate_means(self.current, self.receivers, candidates_m, *self.weights)
         return self._masked(indices, candidates_m, values)
 
     def restricted(
@@ -363,8 +362,8 @@ class _CandidateValues:
         return values, np.array([len(near), error, 0.0])
 
     def _float64(self, grid: CandidateGrid, indices: NDArray[np.int64]) -> NDArray[np.float64]:
-        receivers = self.problem.receivers
-        return candidate_means(self.current, receivers, grid.position(indices), *self.weights)
+        positions = grid.position(indices)
+        return candidate_means(self.current, self.receivers, positions, *self.weights)
 
     def _masked(
         self, indices: NDArray[np.int64], candidates_m: NDArray | None, values: NDArray
@@ -376,38 +375,6 @@ class _CandidateValues:
             ok &= allowed(cs, candidates_m, self.chosen_m, ("pair", "configuration"))
         values[~ok] = np.nan
         return values
-
-
-def allowed(
-    constraints: ConstraintSet,
-    candidates_m: NDArray[np.float64],
-    chosen_m: NDArray[np.float64],
-    kinds: tuple[str, ...],
-) -> NDArray[np.bool_]:
-    """Which candidates (K, 3) complete the chosen HAPS (k, 3) into a configuration that
-    satisfies every user constraint of the given kinds: per-HAPS ones on the candidate, pair
-    ones between each chosen HAPS and the candidate (in configuration order: chosen first),
-    configuration ones on the whole configuration. Grid candidates satisfy the built-ins by
-    construction."""
-    ok = np.ones(len(candidates_m), bool)
-    p = np.ascontiguousarray(candidates_m.T)
-    for constraint in (c for c in constraints.user_constraints if c.kind in kinds):
-        if constraint.kind == "haps":
-            amount = constraints.amounts(constraint, [p])
-        elif constraint.kind == "pair":
-            amount = np.zeros(len(candidates_m))
-            for q in chosen_m:
-                first = np.repeat(q[:, None], len(candidates_m), axis=1)
-                amount = np.maximum(amount, constraints.amounts(constraint, [first, p]))
-        else:
-            n = len(chosen_m) + 1
-            configurations = np.concatenate(
-                [np.repeat(chosen_m[None], len(candidates_m), axis=0), candidates_m[:, None]], 1
-            )
-            stacked = np.ascontiguousarray(configurations.reshape(-1, 3).T)
-            amount = constraints.amounts(constraint, [stacked], n)
-        ok &= amount <= FEASIBILITY_TOL
-    return ok
 
 
 def _flat(shape: tuple[int, int, int], i_az: NDArray, i_el: NDArray) -> NDArray[np.int64]:

@@ -1,9 +1,14 @@
-"""The cells of a solver-comparison matrix: solver x scenario x error preset x threshold x seed.
+"""The cells of a solver-comparison matrix: scenario x problem settings x solver x threshold x seed.
 
 :func:`plan_matrix` turns the axes of a comparison into :class:`Cell` values (what a cell is,
 for file names and tables) and the :class:`~hapsmodel.solvers.batch.RunJob` that computes each
-one, checking everything before any run: solver names (registered and installed), presets,
-options, seeds and thresholds.
+one, checking everything before any run: solver names (registered and installed), problem
+settings, options, seeds and thresholds.
+
+Every :class:`~hapsmodel.problem_settings.ProblemSettings` field can be an axis
+(:data:`SETTING_AXES`: the error preset, the objective, the HAPS clock, the availability rule,
+the snapshots, tau and the count bounds): the matrix runs the product of the values given for
+each, and a cell names the value of every axis given (its file name and its table columns).
 
 Options given for the whole matrix go to every solver that takes them (as
 :func:`~hapsmodel.solvers.run.solver_options` passes common options); a key no solver of the
@@ -20,23 +25,38 @@ is None.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.ranging import preset
+from hapsmodel.problem_settings import ProblemSettings
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers.batch import RunJob
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import solver_options
+from hapsmodel.solvers.warm_start import WARM_STARTS, check_warm_start
 from hapsmodel.validation import real_number, whole_number
 
-__all__ = ["DTH_OPTIONS", "Cell", "plan_matrix", "takes_dth"]
+__all__ = ["DTH_OPTIONS", "SETTING_AXES", "Cell", "plan_matrix", "takes_dth"]
 
 DTH_OPTIONS: tuple[str, ...] = ("d_dec_th", "d_obj_th")
 """Solver options the ``dth`` axis sets (every one of them a solver has)."""
+
+SETTING_AXES: dict[str, str] = {
+    "errors": "errors",
+    "objective": "objective",
+    "haps_clock": "clock",
+    "haps_availability": "availability",
+    "snapshots": "snapshots",
+    "threshold_m": "tau",
+    "n_min": "nmin",
+    "n_max": "nmax",
+}
+"""The problem settings a comparison can sweep, in cell-name order, with their short names in
+cell file names (the error preset is always named: ``demo__baseline__...``)."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +73,9 @@ class Cell:
     dth : float or None
         The crossover-assignment threshold; None for a solver without one.
     seed : int
+    settings : tuple of (str, str)
+        The other swept settings (:data:`SETTING_AXES` names) and their values as text
+        (:meth:`ProblemSettings.label`), in axis order; empty when none is swept.
     """
 
     scenario: str
@@ -60,12 +83,21 @@ class Cell:
     solver: str
     dth: float | None
     seed: int
+    settings: tuple[tuple[str, str], ...] = ()
 
     @property
     def stem(self) -> str:
-        """The cell's file name without the suffix (``demo__baseline__nsga3__dth0.3__seed1``)."""
+        """The cell's file name without the suffix (``demo__baseline__nsga3__dth0.3__seed1``;
+        a swept setting adds e.g. ``objective-vpeb`` or ``clock-own`` after the preset)."""
         dth = [] if self.dth is None else [f"dth{float(self.dth)!r}"]  # repr: distinct values
-        return "__".join([self.scenario, self.errors, self.solver, *dth, f"seed{self.seed}"])
+        swept = [f"{SETTING_AXES[name]}-{_file_safe(label)}" for name, label in self.settings]
+        parts = [self.scenario, self.errors, *swept, self.solver, *dth, f"seed{self.seed}"]
+        return "__".join(parts)
+
+
+def _file_safe(label: str) -> str:
+    """A setting's text as part of a file name (``hpeb,p95`` -> ``hpeb+p95``)."""
+    return label.replace(",", "+").replace("=", "").replace(":", "_").replace(" ", "")
 
 
 def takes_dth(solver: str) -> bool:
@@ -105,11 +137,9 @@ def plan_matrix(
     scenarios: Mapping[str, Scenario],
     solvers: Sequence[str],
     seeds: int,
-    errors: Sequence[str] = (),
+    settings: Mapping[str, Sequence[Any]] | None = None,
     dths: Sequence[float] = (),
     options: Mapping[str, Any] | None = None,
-    n_haps: tuple[int | None, int | None] | None = None,
-    threshold_m: float | None = None,
 ) -> list[tuple[Cell, RunJob]]:
     """Every cell of the matrix and the job that computes it (see the module notes).
 
@@ -124,20 +154,20 @@ def plan_matrix(
     seeds : int
         Seeds ``0 .. seeds - 1`` for every solver whose result depends on the seed; seed 0
         only for a deterministic one (``seed_matters`` False, e.g. greedy).
-    errors : sequence of str
-        Error presets; empty: each scenario's own.
+    settings : mapping of str -> sequence, optional
+        The values of each swept problem setting (:data:`SETTING_AXES`; values as
+        :class:`~hapsmodel.problem_settings.ProblemSettings` takes them: preset names,
+        ObjectiveSpec, ...); a setting not given takes the scenario's or the method's value.
     dths : sequence of float
         Crossover-assignment thresholds in [0, 1]; empty: each solver's default.
     options : mapping, optional
         Options for every solver that takes them (``generations``, ``pop_size``,
         ``az_step_deg``, ...); not ``seed``.
-    n_haps, threshold_m : optional
-        HAPS count bounds and PEB threshold of every problem (None: the scenario's).
 
     Returns
     -------
     list of (Cell, RunJob)
-        Ordered by scenario, preset, solver, threshold, seed.
+        Ordered by scenario, the settings' product (in axis order), solver, threshold, seed.
 
     Raises
     ------
@@ -157,27 +187,50 @@ def plan_matrix(
     starts = sorted({start for _, start in warm.values() if start})
     solver_options([*names, *starts], common)  # registered, installed, every option known
     count = whole_number("seeds", seeds, 1)
-    presets = [preset(name) for name in errors]
-    _distinct("error preset", [p.name for p in presets])
+    combinations = _setting_combinations(settings or {})
     thresholds = _thresholds(dths, names)
     axes = {solver: _solver_options(solver, common, thresholds) for solver in names}
     plan: list[tuple[Cell, RunJob]] = []
     for index, (scenario_name, scenario) in enumerate(scenarios.items()):
-        for chosen in presets or [None]:
-            errors_name = None if chosen is None else chosen.name
-            settings = {"n_haps": n_haps, "errors": errors_name, "threshold_m": threshold_m}
-            PlacementProblem(scenario, n_haps, errors_name, threshold_m=threshold_m)  # checked
-            label = scenario.errors.name if chosen is None else chosen.name
+        for chosen, swept in combinations:
+            PlacementProblem(scenario, chosen)  # checked against the scenario
+            errors_label = chosen.errors_name or scenario.errors.name
             for name in labels:
                 solver, start = warm[name]
                 warm_own = _taken("sdp", common) if start else {}
                 runs = count if solver_info(solver).seed_matters else 1  # deterministic: once
                 for dth, own in axes[solver]:
                     for seed in range(runs):
-                        job = RunJob(solver, {**own, "seed": seed}, **settings, scenario=index,
+                        job = RunJob(solver, {**own, "seed": seed}, chosen, scenario=index,
                                      warm_start=start, warm_options=warm_own)  # fmt: skip
-                        plan.append((Cell(scenario_name, label, name, dth, seed), job))
+                        cell = Cell(scenario_name, errors_label, name, dth, seed, swept)
+                        plan.append((cell, job))
     return plan
+
+
+def _setting_combinations(
+    settings: Mapping[str, Sequence[Any]],
+) -> list[tuple[ProblemSettings, tuple[tuple[str, str], ...]]]:
+    """Every combination of the swept settings' values (axis order, each axis's values in
+    the order given), as ProblemSettings and the labels of the axes other than the preset."""
+    unknown = sorted(set(settings) - set(SETTING_AXES))
+    if unknown:
+        raise InvalidInputError(
+            f"a comparison cannot sweep {', '.join(unknown)}; the settings it sweeps are "
+            f"{', '.join(SETTING_AXES)}"
+        )
+    names = [name for name in SETTING_AXES if settings.get(name)]
+    values = {}
+    for name in names:
+        checked = [ProblemSettings(**{name: value}) for value in settings[name]]
+        _distinct(name, [c.label(name) for c in checked])
+        values[name] = [getattr(c, name) for c in checked]
+    out = []
+    for chosen in itertools.product(*(values[name] for name in names)):
+        given = ProblemSettings(**dict(zip(names, chosen, strict=True)))
+        swept = tuple((name, given.label(name)) for name in names if name != "errors")
+        out.append((given, swept))
+    return out
 
 
 def _taken(solver: str, common: Mapping[str, Any]) -> dict[str, Any]:
@@ -191,12 +244,11 @@ def _warm_started(label: str) -> tuple[str, str | None]:
     solver, _, start = label.partition("+")
     if not start:
         return solver, None
-    if start != "sdp":
+    if start not in WARM_STARTS:
         raise InvalidInputError(
             f"solver {label!r}: the only warm start is sdp (e.g. asdnsga2+sdp), got {start!r}"
         )
-    if not solver_info(solver).accepts_warm_start:
-        raise InvalidInputError(f"solver {solver!r} takes no warm start; drop +sdp from {label!r}")
+    check_warm_start([solver], start)
     return solver, start
 
 

@@ -40,7 +40,6 @@ Modifications, shared with the modified ASDNSGA-II (:mod:`hapsmodel.solvers.asdn
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb
 from typing import ClassVar
 
 import numpy as np
@@ -58,6 +57,7 @@ from hapsmodel.solvers.genetic import (
 )
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
+from hapsmodel.solvers.shared import default_partitions
 from hapsmodel.solvers.sorting import fast_non_dominated_sort
 
 __all__ = [
@@ -66,7 +66,6 @@ __all__ = [
     "adaptive_threshold",
     "associate",
     "das_dennis",
-    "default_partitions",
     "niching",
     "normalize",
 ]
@@ -84,7 +83,7 @@ class NSGA3Options(GeneticOptions):
     d_dec_th : float
         Normalized decision crowding a first-front parent must exceed for SBX.
     n_partitions : int, optional
-        Das-Dennis partitions; default :func:`default_partitions` of the population size.
+        Das-Dennis partitions; default ``shared.default_partitions`` of the population size.
     """
 
     d_dec_th: float = 0.5
@@ -130,16 +129,6 @@ def das_dennis(n_partitions: int, n_obj: int) -> NDArray[np.float64]:
 
     fill([], p)
     return np.array(rows, float) / p
-
-
-def default_partitions(n_obj: int, pop_size: int) -> int:
-    """Partitions giving ``pop_size`` directions for 2 objectives, else at most ``pop_size``."""
-    if n_obj <= 2:
-        return max(int(pop_size) - 1, 1)
-    p = 1
-    while comb(p + 1 + n_obj - 1, n_obj - 1) <= pop_size:
-        p += 1
-    return p
 
 
 def normalize(F: NDArray, first: NDArray[np.int64]) -> tuple[NDArray, NDArray, NDArray]:

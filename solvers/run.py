@@ -57,6 +57,7 @@ from hapsmodel.solvers.base import (
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
 from hapsmodel.solvers.search import SearchProblem, as_search_problem
+from hapsmodel.solvers.warm_start import check_warm_start
 from hapsmodel.versions import versions
 
 __all__ = [
@@ -205,11 +206,11 @@ def history_entry(solver: Solver, elapsed_s: float) -> dict[str, Any]:
     elite = solver.problem.elite(F, counts, CV)
     if elite is not None:
         entry.update(
-            elite_count=elite.n_haps,
-            elite_peb_m=elite.avg_peb_m,
+            elite_count=elite.count,
+            elite_peb_m=elite.objective_m,
             elite_meets_threshold=elite.meets_threshold,
         )
-        entry.update(solver.problem.elite_details(X[elite.index], elite.n_haps))
+        entry.update(solver.problem.elite_details(X[elite.index], elite.count))
     return entry
 
 
@@ -426,13 +427,7 @@ def run(
     if not every_s >= 0.0:
         raise InvalidInputError(f"checkpoint_every_s must be >= 0 seconds, got {every_s}")
     periodic = every if on_checkpoint is not None else 0  # no periodic work without a receiver
-    if warm_start is not None:
-        refusing = [n for n in opts if not solver_info(n).accepts_warm_start]
-        if refusing:
-            raise InvalidInputError(
-                f"solver(s) {', '.join(refusing)} take no warm start; drop warm_start or run "
-                "them separately"
-            )
+    check_warm_start(list(opts), None if warm_start is None else "configurations")
     loop = _Run(search, opts)
 
     def save(status: str) -> dict[str, Result]:

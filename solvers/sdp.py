@@ -43,9 +43,9 @@ from hapsmodel.relaxation import (
     representatives,
 )
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.greedy import allowed
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of
+from hapsmodel.solvers.shared import allowed
 from hapsmodel.validation import one_of, real_number, whole_number
 
 __all__ = ["Sdp", "SdpOptions"]
@@ -144,15 +144,14 @@ class Sdp(Solver):
     @cached_property
     def design(self) -> tuple[DesignData, RelaxedDesign]:
         """The reduced design and its compiled program."""
-        prob, opts = self.placement, self._opts
-        picks, sizes = representatives(prob.receivers.sin_skyline, opts.receivers, opts.seed)
-        n_t = prob.snapshot_indices.size
+        objective, opts = self.placement.objective_data, self._opts
+        receivers = objective.receivers
+        picks, sizes = representatives(receivers.sin_skyline, opts.receivers, opts.seed)
+        n_t = objective.satellites.n_snapshots
         rows = np.unique(np.linspace(0, n_t - 1, min(opts.snapshots, n_t)).round().astype(int))
-        terms = prob._sat.terms[:, rows][:, :, picks]
-        psi = prob.errors.information_weights()
-        weights = (psi.haps_los, psi.haps_nlos, prob.haps_mask_deg)
+        terms = objective.satellites.terms[:, rows][:, :, picks]
         data = DesignData.build(
-            terms, prob.receivers.subset(picks), sizes, self.candidates_m, weights,
+            terms, receivers.subset(picks), sizes, self.candidates_m, objective.haps_weights,
             opts.ridge_fraction,
         )  # fmt: skip
         return data, RelaxedDesign(data, opts.conic_solver)
@@ -240,7 +239,7 @@ class Sdp(Solver):
         configurations = [self.candidates_m[c] for c in options]
         evaluation = self.placement.evaluate(configurations)
         self.n_evaluations += len(configurations)
-        return np.where(evaluation.feasible, evaluation.avg_peb_m, np.inf)
+        return np.where(evaluation.feasible, evaluation.objective_m, np.inf)
 
     def _set_front(self) -> None:
         counts = (self.chosen >= 0).sum(axis=1)

@@ -163,12 +163,12 @@ class HapsSearchProblem(SearchProblem):
     @property
     def n_min(self) -> int:  # type: ignore[override]
         """Smallest HAPS count."""
-        return int(self.problem.n_haps[0])
+        return self.problem.count_bounds[0]
 
     @property
     def n_max(self) -> int:  # type: ignore[override]
         """Largest HAPS count."""
-        return int(self.problem.n_haps[1])
+        return self.problem.count_bounds[1]
 
     @property
     def block_lower(self) -> NDArray[np.float64]:  # type: ignore[override]

@@ -154,7 +154,7 @@ def test_step_keeps_the_population_size_and_unique_first_front() -> None:
 
 
 def test_haps_run_keeps_counts_in_range_and_everyone_feasible(demo: hm.Scenario) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(2, 5), snapshots=list(demo.worst_epochs[:2]))
+    prob = hm.PlacementProblem(demo, n_min=2, n_max=5, snapshots=list(demo.worst_epochs[:2]))
     search = HapsSearchProblem(prob)
     solver = start(search, make_options("asdnsga2", pop_size=12, seed=3), "asdnsga2")
     seen: set[int] = set()
@@ -182,7 +182,7 @@ def test_demo_three_generations_feasible_front_and_elite(demo: hm.Scenario) -> N
     elite = prob.elite(result.F[:, 0], result.counts, result.CV <= 0)
     assert result.elite == elite
     i = result.elite.index
-    assert result.elite.n_haps == result.counts[i] and result.elite.avg_peb_m == result.F[i, 0]
+    assert result.elite.count == result.counts[i] and result.elite.objective_m == result.F[i, 0]
     assert result.elite.feasible
     meets = result.F[:, 0] <= prob.threshold_m
     if result.elite.meets_threshold:

@@ -48,17 +48,21 @@ def test_the_kernel_equals_the_reference_under_both_rules(demo, rule: str) -> No
 def test_the_rule_is_checked_and_recorded(demo, tmp_path) -> None:
     with pytest.raises(InvalidInputError, match="haps_availability must be one of center"):
         hm.PlacementProblem(demo, haps_availability="zenith")
-    prob = hm.PlacementProblem(demo, n_haps=(1, 2), haps_availability="receiver")
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=2, haps_availability="receiver")
     result = hm.solve(prob, "asdnsga2", generations=1, pop_size=8)
     path = tmp_path / "r.h5"
     result.save(path, prob, "scenarios/demo.h5")
-    from hapsmodel.result import problem_from_settings, read_results
+    from hapsmodel.result import read_results
 
-    settings = read_results(path).problem
-    assert settings["haps_availability"] == "receiver"
-    assert problem_from_settings(demo, settings).haps_availability == "receiver"
-    legacy = {k: v for k, v in settings.items() if k != "haps_availability"}
-    assert problem_from_settings(demo, legacy).haps_availability == "receiver"
+    run = read_results(path)
+    assert run.settings.haps_availability == "receiver"
+    assert run.make_problem(demo).haps_availability == "receiver"
+    legacy = {k: v for k, v in prob.record().items() if k != "haps_availability"}
+    assert hm.ProblemSettings.from_dict(legacy).haps_availability == "receiver"
+    # a file written before the rule existed was made under the per-receiver rule
+    assert hm.ProblemSettings.from_dict({**legacy, "haps_availability": "center"}) != (
+        hm.ProblemSettings.from_dict(legacy)
+    )
 
 
 def test_first_populations_are_uniform_over_the_cone_by_sky_area(demo) -> None:

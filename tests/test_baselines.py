@@ -23,11 +23,11 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.result import read_checkpoint, write_results
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers.baselines import FixedLengthEncoding, merge_front
-from hapsmodel.solvers.nsga3 import default_partitions
 from hapsmodel.solvers.population import PopulationOptions, initial_population
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import run
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem
+from hapsmodel.solvers.shared import default_partitions
 from hapsmodel.solvers.sorting import dominates_matrix
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,7 +54,7 @@ class Recording(HapsSearchProblem):
 
 @pytest.fixture(scope="module")
 def prob(demo: Scenario) -> hm.PlacementProblem:
-    return hm.PlacementProblem(demo, n_haps=(1, 4))
+    return hm.PlacementProblem(demo, n_min=1, n_max=4)
 
 
 @pytest.fixture(scope="module")
@@ -221,7 +221,7 @@ def test_platypus_leaves_the_global_random_state_alone(prob: hm.PlacementProblem
 
 
 def test_a_user_constraint_is_respected(demo: Scenario) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     center = prob.region.center_ecef_m
     prob.subject_to(lambda p: ca.norm_2(p - center) <= 60e3, name="range")
     for name, result in run(prob, BASELINES, SMALL).items():

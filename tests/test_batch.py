@@ -13,15 +13,16 @@ import pytest
 import hapsmodel as hm
 from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import make_executor
+from hapsmodel.problem_settings import ProblemSettings
 from hapsmodel.solvers.batch import JobFailure, RunJob, run_batch
 from hapsmodel.solvers.run import run
 
 SMALL = {"generations": 3, "pop_size": 12}
 JOBS = [
-    RunJob("asdnsga2", {**SMALL, "seed": 0}, n_haps=(1, 3)),
-    RunJob("asdnsga2", {**SMALL, "seed": 1}, n_haps=(1, 3)),
-    RunJob("mopso", {**SMALL, "seed": 0}, n_haps=(1, 3), threshold_m=25.0),
-    RunJob("greedy", {"az_step_deg": 45.0, "el_step_deg": 20.0}, n_haps=(1, 2)),
+    RunJob("asdnsga2", {**SMALL, "seed": 0}, ProblemSettings(n_min=1, n_max=3)),
+    RunJob("asdnsga2", {**SMALL, "seed": 1}, ProblemSettings(n_min=1, n_max=3)),
+    RunJob("mopso", {**SMALL, "seed": 0}, ProblemSettings(n_min=1, n_max=3, threshold_m=25.0)),
+    RunJob("greedy", {"az_step_deg": 45.0, "el_step_deg": 20.0}, ProblemSettings(n_min=1, n_max=2)),
     RunJob("nsga3", {**SMALL, "seed": 2}, scenario=1),
 ]
 # 2 azimuths x 1 elevation x 2 altitudes: fewer grid candidates than the 5 HAPS to place, which
@@ -76,7 +77,7 @@ def test_a_batch_is_identical_on_every_backend(scenarios, direct, backend) -> No
 
 @pytest.mark.parametrize("backend", [None, {"workers": 2, "backend": "processes"}])
 def test_a_failing_job_is_captured_and_the_others_finish(scenarios, direct, backend) -> None:
-    failing = RunJob("sdp", TOO_COARSE, n_haps=(1, 5))
+    failing = RunJob("sdp", TOO_COARSE, ProblemSettings(n_min=1, n_max=5))
     jobs = [JOBS[0], failing, JOBS[4]]
     seen: list[tuple[int, str]] = []
 
@@ -100,7 +101,7 @@ def test_a_failing_job_is_captured_and_the_others_finish(scenarios, direct, back
 
 def test_without_capture_the_first_failure_reaches_the_caller(scenarios) -> None:
     seen: list[int] = []
-    jobs = [JOBS[0], RunJob("sdp", TOO_COARSE, n_haps=(1, 5)), JOBS[1]]
+    jobs = [JOBS[0], RunJob("sdp", TOO_COARSE, ProblemSettings(n_min=1, n_max=5)), JOBS[1]]
     with pytest.raises(InvalidInputError, match="fewer than the 5 HAPS"):
         run_batch(scenarios, jobs, on_done=lambda i, _: seen.append(i))
     assert seen == [0]
@@ -109,7 +110,7 @@ def test_without_capture_the_first_failure_reaches_the_caller(scenarios) -> None
 def test_bad_jobs_are_refused_before_any_work(scenarios) -> None:
     ran: list[int] = []
     for bad in (RunJob("nosuch"), RunJob("asdnsga2", {"popsize": 10}),
-                RunJob("asdnsga2", n_haps=(3, 1)), RunJob("mopso", errors="nosuch"),
+                RunJob("asdnsga2", {}, ProblemSettings(n_min=9)),  # above the scenarios' n_max
                 RunJob("mopso", scenario=2), RunJob("mopso", scenario=-1),
                 RunJob("mopso", scenario=True)):  # fmt: skip
         with pytest.raises(HapsmodelError):
@@ -118,13 +119,15 @@ def test_bad_jobs_are_refused_before_any_work(scenarios) -> None:
         run_batch(scenarios, [RunJob("mopso", scenario=2)])
     with pytest.raises(InvalidInputError, match="at least one scenario"):
         run_batch([], [JOBS[0]])
+    with pytest.raises(HapsmodelError, match="nosuch"):  # refused as the job is made
+        RunJob("mopso", ProblemSettings(errors="nosuch"))
     assert ran == []
 
 
 def test_an_sdp_warm_started_job_equals_the_direct_warm_started_run(demo) -> None:
     coarse = {"coarse_az_step_deg": 90.0, "coarse_el_step_deg": 30.0, "receivers": 6}
-    job = RunJob("asdnsga2", {**SMALL, "seed": 2}, n_haps=(1, 3), warm_start="sdp",
-                 warm_options=coarse)  # fmt: skip
+    job = RunJob("asdnsga2", {**SMALL, "seed": 2}, ProblemSettings(n_min=1, n_max=3),
+                 warm_start="sdp", warm_options=coarse)  # fmt: skip
     (result,) = run_batch(demo, [job])
     prob = job.problem(demo)
     warm = run(prob, ["sdp"], {"sdp": {**coarse, "seed": 2}})["sdp"]
@@ -160,7 +163,8 @@ def test_cells_sharing_an_sdp_run_solve_it_once(demo, monkeypatch) -> None:
 
     coarse = {"coarse_az_step_deg": 90.0, "coarse_el_step_deg": 30.0, "receivers": 6}
     plan = plan_matrix({"demo": demo}, ["asdnsga2+sdp", "nsga3+sdp"], 2, dths=[0.3, 0.7],
-                       options={**SMALL, **coarse, "snapshots": 2}, n_haps=(1, 3))  # fmt: skip
+                       options={**SMALL, **coarse, "snapshots": 2},
+                       settings={"n_min": [1], "n_max": [3]})  # fmt: skip
     seeds: list[int] = []
     initialize = sdp.Sdp.initialize
 

@@ -14,10 +14,11 @@ from functools import cache
 import numpy as np
 import pytest
 
-from hapsmodel.solvers.nsga3 import das_dennis, default_partitions
+from hapsmodel.solvers.nsga3 import das_dennis
 from hapsmodel.solvers.registry import make_options
 from hapsmodel.solvers.run import run
 from hapsmodel.solvers.search import ContinuousProblem
+from hapsmodel.solvers.shared import default_partitions
 
 pytest.importorskip("pymoo")
 

@@ -268,7 +268,7 @@ def test_several_scenarios_and_presets_make_one_matrix(
             (ref,) = [r for r in mine if r["solver"] == "reference"]
             assert ref["n_haps"] == str(n_max + 1)
             result = read_results(folder / "cells" / f"{scenario}__{errors}__greedy__seed0.h5")
-            assert result.problem["errors"]["name"] == errors
+            assert result.settings.errors_name == errors
     baseline = [r for r in rows if r["solver"] == "satellites" and r["metric"] == "avg_peb_m"]
     assert len({r["median"] for r in baseline if r["errors"] == "baseline"}) == 1
     assert len({r["median"] for r in baseline}) == 2  # the presets differ, the scenarios' not
@@ -278,13 +278,13 @@ def test_several_scenarios_and_presets_make_one_matrix(
 def test_the_plan_gives_each_solver_the_options_it_takes(demo: Scenario) -> None:
     options = {"generations": 7, "az_step_deg": 30.0, "w": 0.4}
     plan = plan_matrix(
-        {"demo": demo}, ["asdnsga2", "nsga3", "mopso", "greedy"], 2, ["baseline", "extreme-nlos"],
-        [0.25, 0.75], options,
+        {"demo": demo}, ["asdnsga2", "nsga3", "mopso", "greedy"], 2,
+        {"errors": ["baseline", "extreme-nlos"]}, [0.25, 0.75], options,
     )  # fmt: skip
     # 2 presets x (2 dth x 2 seeds for asdnsga2 and nsga3, 2 seeds for mopso, 1 for greedy)
     assert len(plan) == 2 * (4 + 4 + 2 + 1)
     for cell, job in plan:
-        assert job.options["seed"] == cell.seed and job.errors == cell.errors
+        assert job.options["seed"] == cell.seed and job.settings.errors_name == cell.errors
         taken = {
             "asdnsga2": {"generations": 7, "d_dec_th": cell.dth, "d_obj_th": cell.dth},
             "nsga3": {"generations": 7, "d_dec_th": cell.dth},
@@ -308,7 +308,7 @@ def test_without_a_satellite_only_peb_the_reference_comes_from_the_fronts(demo: 
         sat_names=demo.sat_names[:6],
         sat_systems=demo.sat_systems[:6],
     )
-    prob = PlacementProblem(few, n_haps=(1, 4))
+    prob = PlacementProblem(few, n_min=1, n_max=4)
     outcomes = [
         CellOutcome("few", "baseline", "asdnsga2", None, seed, prob,
                     run(prob, ["asdnsga2"], {"asdnsga2": {"generations": 2, "pop_size": 8,

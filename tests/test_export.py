@@ -342,7 +342,7 @@ def test_csv_reads_back_as_the_geojson(work: Path, stored: dict[str, Any]) -> No
 def _problem(scenario: Scenario, settings: dict[str, Any]) -> PlacementProblem:
     return PlacementProblem(
         scenario,
-        n_haps=(settings["n_min"], settings["n_max"]),
+        n_min=settings["n_min"], n_max=settings["n_max"],
         errors=ErrorPreset.from_dict(settings["errors"]),
         snapshots=settings["snapshots"],
         threshold_m=settings["threshold_m"],

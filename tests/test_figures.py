@@ -117,7 +117,7 @@ def test_page_embeds_images_and_escapes_text() -> None:
 
 
 def test_scenario_figures_draw_the_problems_numbers(demo) -> None:
-    problem = PlacementProblem(demo, n_haps=(1, 4))
+    problem = PlacementProblem(demo, n_min=1, n_max=4)
     haps_ecef_m = problem.haps_at([0.0, 120.0, 240.0], [40.0] * 3, [20e3] * 3)
     sat_m, haps_m = figures.receiver_peb_m(problem, [np.zeros((0, 3)), haps_ecef_m])
     assert sat_m.shape == haps_m.shape == (int(demo.roi.sum()),)

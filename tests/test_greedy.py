@@ -41,7 +41,7 @@ def test_candidate_values_equal_brute_force_evaluation(demo) -> None:
     _, positions = _grid(prob)
     chosen = np.empty((0, 3))
     for _ in range(3):
-        current = CurrentFim.with_haps(prob._sat.terms, prob.receivers, chosen, *_weights(prob))
+        current = CurrentFim.with_haps(prob.objective_data.satellites.terms, prob.receivers, chosen, *_weights(prob))
         values = candidate_means(current, prob.receivers, positions, *_weights(prob))
         brute = prob.avg_peb([np.vstack([chosen, p[None]]) for p in positions])
         assert np.isfinite(brute).all()
@@ -52,7 +52,7 @@ def test_candidate_values_equal_brute_force_evaluation(demo) -> None:
 def test_singular_receiver_snapshots_use_the_closed_form(demo) -> None:
     prob = hm.PlacementProblem(demo)
     _, positions = _grid(prob)
-    no_satellites = np.zeros_like(prob._sat.terms)
+    no_satellites = np.zeros_like(prob.objective_data.satellites.terms)
     rng = np.random.default_rng(1)
     for n_chosen in (2, 3, 5):  # fewer than 4 sources: singular; 5: regular where all visible
         chosen = positions[rng.choice(len(positions), n_chosen, replace=False)]
@@ -77,9 +77,9 @@ def test_screened_values_are_within_float32_error_and_keep_the_singular_cells(de
     prob = hm.PlacementProblem(demo)
     _, positions = _grid(prob)
     chosen = prob.haps_at(np.array([0.0, 120.0, 240.0]), np.full(3, 70.0), np.full(3, 20e3))
-    half_blind = prob._sat.terms.copy()
+    half_blind = prob.objective_data.satellites.terms.copy()
     half_blind[:, :, : prob.receivers.n // 2] = 0.0  # these see only the HAPS: singular cells
-    for satellites in (prob._sat.terms, half_blind):
+    for satellites in (prob.objective_data.satellites.terms, half_blind):
         current = CurrentFim.with_haps(satellites, prob.receivers, chosen, *_weights(prob))
         exact = candidate_means(current, prob.receivers, positions, *_weights(prob))
         screened = candidate_means(current, prob.receivers, positions, *_weights(prob), screen=True)
@@ -94,7 +94,7 @@ def test_screened_values_are_within_float32_error_and_keep_the_singular_cells(de
 def test_mixed_precision_chooses_as_float64_and_falls_back_when_errors_are_large(
     demo, monkeypatch
 ) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     reference = hm.solve(prob, "greedy", precision="float64", **COARSE)
     mixed = hm.solve(prob, "greedy", chunk_size=50, **COARSE)
     np.testing.assert_array_equal(mixed.F, reference.F)  # the float64 values of the same choices
@@ -112,7 +112,7 @@ def test_mixed_precision_chooses_as_float64_and_falls_back_when_errors_are_large
 
 
 def test_greedy_picks_the_argmin_and_returns_nested_configurations(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     grid, positions = _grid(prob)
     result = hm.solve(prob, "greedy", **COARSE)
     configurations = [c.ecef_m for c in sorted(result.pareto, key=lambda c: len(c.ecef_m))]
@@ -131,7 +131,7 @@ def test_greedy_picks_the_argmin_and_returns_nested_configurations(demo) -> None
 
 
 def test_ties_go_to_the_lowest_grid_index_across_chunks(demo, monkeypatch) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 1))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=1)
     grid, _ = _grid(prob)
     tie = len(grid) - 7  # two equal minima: the lower index wins, in whichever chunk
 
@@ -148,7 +148,7 @@ def test_ties_go_to_the_lowest_grid_index_across_chunks(demo, monkeypatch) -> No
 
 
 def test_user_constraints_restrict_every_choice(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 3))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=3)
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 40e3, name="sep")
     center = ca.DM(prob.region.center_ecef_m)
     prob.subject_to(lambda p: ca.norm_2(p - center) <= 80e3, name="range")  # a grid mask
@@ -175,11 +175,11 @@ def test_bad_grid_options_and_problems_are_refused(demo) -> None:
     zdt = ContinuousProblem(lambda x: np.column_stack([x[:, 0], 1 - x[:, 0]]), [0.0], [1.0])
     with pytest.raises(InvalidInputError, match="PlacementProblem"):
         hm.solve(zdt, "greedy")
-    prob = hm.PlacementProblem(demo, n_haps=(1, 2))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=2)
     prob.subject_to(lambda p: ca.norm_2(p) <= 1.0, name="impossible")
     with pytest.raises(InvalidInputError, match="no point of the 288-candidate grid"):
         hm.solve(prob, "greedy", **COARSE)  # before the first step
-    prob = hm.PlacementProblem(demo, n_haps=(1, 2))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=2)
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 1e7, name="too_far")
     with pytest.raises(InvalidInputError, match="no candidate of the grid can be added to the 1"):
         hm.solve(prob, "greedy", **COARSE)
@@ -197,7 +197,7 @@ def _same(a: hm.Result, b: hm.Result) -> None:
 
 
 def test_a_step_stopped_between_chunks_resumes_identically(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 3))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=3)
     options = {"chunk_size": 40, **COARSE}
     whole = hm.solve(prob, "greedy", **options)
     checkpoints: list = []
@@ -223,7 +223,7 @@ def test_a_step_stopped_between_chunks_resumes_identically(demo) -> None:
 
 
 def test_coarse_to_fine_picks_grid_candidates_never_better_than_exhaustive(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     grid = {"az_step_deg": 10.0, "el_step_deg": 5.0, "alt_step_m": 1000.0}
     exhaustive = hm.solve(prob, "greedy", **grid)
     refined = hm.solve(prob, "greedy", refine=3, refine_top=4, **grid)

@@ -30,7 +30,7 @@ def _same(a: hm.Result, b: hm.Result) -> None:
 
 @pytest.mark.parametrize("backend", list(BACKENDS))
 def test_greedy_is_identical_on_every_backend(demo, backend: str) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     here = run(prob, ["greedy"], OPTIONS)["greedy"]
     with make_executor(**BACKENDS[backend]) as executor:
         spread = run(prob, ["greedy"], OPTIONS, executor=executor)["greedy"]

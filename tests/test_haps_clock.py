@@ -12,7 +12,7 @@ import pytest
 import hapsmodel as hm
 from hapsmodel import peb
 from hapsmodel.cli import main
-from hapsmodel.result import problem_from_settings, problem_settings, read_results
+from hapsmodel.result import read_results
 from hapsmodel.snapshots import reduced_terms
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
@@ -79,17 +79,17 @@ def test_a_missing_reference_system_leaves_the_other_clocks_to_fix_the_position(
 def test_the_clock_is_recorded_and_kept_on_resume(
     tmp_path: Path, demo: hm.Scenario, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    settings = json.loads(json.dumps(problem_settings(hm.PlacementProblem(demo, haps_clock="own"))))
-    assert problem_from_settings(demo, settings).haps_clock == "own"
+    settings = json.loads(json.dumps(hm.PlacementProblem(demo, haps_clock="own").record()))
+    assert hm.ProblemSettings.from_dict(settings).haps_clock == "own"
     del settings["haps_clock"]  # a file from before the option: GPS time, as the method
-    assert problem_from_settings(demo, settings).haps_clock == "gps"
+    assert hm.ProblemSettings.from_dict(settings).haps_clock == "gps"
     out = tmp_path / "own.h5"
     run = ["solve", str(DEMO), "--solver", "asdnsga2", "--generations", "2", "--pop-size", "8"]
     with pytest.raises(SystemExit) as done:
         main([*run, "--n-max", "3", "--haps-clock", "own", "-o", str(out)])
     assert done.value.code == 0
     assert "HAPS clock own" in capsys.readouterr().out
-    assert read_results(out).problem["haps_clock"] == "own"
+    assert read_results(out).settings.haps_clock == "own"
     with pytest.raises(SystemExit) as refused:
         main(["solve", str(DEMO), "--resume", str(out), "--haps-clock", "gps"])
     assert refused.value.code == 2

@@ -326,7 +326,7 @@ def test_feasible_after_ipopt_repair_with_a_separation_constraint(demo_problem) 
     from hapsmodel.constraints import min_separation_m
     from hapsmodel.problem import PlacementProblem
 
-    prob = PlacementProblem(demo_problem.scenario, n_haps=(2, 4))
+    prob = PlacementProblem(demo_problem.scenario, n_min=2, n_max=4)
     prob.subject_to_pairs(min_separation_m(30e3))
     search = HapsSearchProblem(prob)
     s = start(search, mp.MOPSOOptions(pop_size=6, generations=2, seed=6, p_m=0.5), "mopso")

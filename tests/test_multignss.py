@@ -399,7 +399,7 @@ def test_build_with_nominal_galileo_and_glonass() -> None:
     assert np.array_equal(multi.sat_ecef_m[:, :24], gps.sat_ecef_m)
     assert np.all(multi.sat_only_peb_m < gps.sat_only_peb_m)  # 72 satellites beat 24
     prob = PlacementProblem(multi)
-    assert np.array_equal(satellite_only_peb_per_epoch(prob.day_terms), multi.sat_only_peb_m)
+    assert np.array_equal(satellite_only_peb_per_epoch(prob.day_data.satellites), multi.sat_only_peb_m)
 
 
 def test_build_from_a_mixed_tle_file(shared_data: Path, tmp_path: Path) -> None:

@@ -184,7 +184,7 @@ def test_step_population_size_front_and_timings() -> None:
 
 
 def test_haps_run_keeps_counts_in_range_and_everyone_feasible(demo: hm.Scenario) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(2, 5), snapshots=list(demo.worst_epochs[:2]))
+    prob = hm.PlacementProblem(demo, n_min=2, n_max=5, snapshots=list(demo.worst_epochs[:2]))
     search = HapsSearchProblem(prob)
     solver = start(search, make_options("nsga3", pop_size=12, seed=3), "nsga3")
     for _ in range(4):
@@ -206,7 +206,7 @@ def test_demo_three_generations_feasible_front_and_elite(demo: hm.Scenario) -> N
     np.testing.assert_array_equal(result.positions["ecef_m"], positions)
     elite = prob.elite(result.F[:, 0], result.counts, result.CV <= 0)
     assert result.elite == elite and result.elite.feasible
-    assert result.elite.n_haps == result.counts[elite.index]
+    assert result.elite.count == result.counts[elite.index]
 
 
 def test_same_seed_identical_and_resume_bit_identical() -> None:

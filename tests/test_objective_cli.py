@@ -11,8 +11,7 @@ import pytest
 import hapsmodel as hm
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.result import problem_from_settings, problem_settings, read_results
-from hapsmodel.robust_objective import robustness
+from hapsmodel.result import read_results
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 TINY = ["--solver", "asdnsga2", "--generations", "2", "--pop-size", "12", "--n-max", "3"]
@@ -60,10 +59,10 @@ def test_bad_objective_words_name_the_fix(text: str, message: str) -> None:
 def test_problem_settings_round_trip_the_objective(demo: hm.Scenario) -> None:
     spec = hm.ObjectiveSpec("vertical", "p90", "n-1-mean", hm.Drift(500.0, 100.0, rule="samples"))
     problem = hm.PlacementProblem(demo, objective=spec)
-    settings = json.loads(json.dumps(problem_settings(problem)))
-    assert problem_from_settings(demo, settings).objective == spec
+    settings = json.loads(json.dumps(problem.record()))
+    assert hm.ProblemSettings.from_dict(settings).objective == spec
     del settings["objective"]  # a file written before objectives existed
-    assert problem_from_settings(demo, settings).objective.is_method
+    assert hm.ProblemSettings.from_dict(settings).objective.is_method
 
 
 def test_solve_records_the_objective_and_resume_keeps_it(
@@ -77,8 +76,8 @@ def test_solve_records_the_objective_and_resume_keeps_it(
     assert "objective     HPEB, mean over snapshots, n-1-worst" in stdout
     assert "elite asdnsga2, beyond the method:" in stdout
     run = read_results(out)
-    assert run.problem["objective"]["outage"] == "n-1-worst"
-    problem = problem_from_settings(hm.Scenario.load(DEMO), run.problem)
+    assert run.settings.objective.outage == "n-1-worst"
+    problem = run.make_problem(hm.Scenario.load(DEMO))
     result = run.results["asdnsga2"]
     best = result.configuration(result.elite.index)
     # the stored values are the objective's, not the average PEB
@@ -103,7 +102,7 @@ def test_evaluate_reports_hpeb_vpeb_outage_and_drift(
     beyond = json.loads(stdout)["beyond"]
     problem = hm.PlacementProblem(demo)
     config = problem.haps_at([0, 120, 240], [50, 50, 50], [20e3] * 3)
-    expected = robustness(problem, config, hm.Drift(1500.0, 200.0))
+    expected = problem.robustness(config, hm.Drift(1500.0, 200.0))
     for key in ("hpeb_m", "vpeb_m"):
         assert beyond[key] == pytest.approx(expected[key], rel=1e-12)
     assert beyond["n_minus_1"]["worst_m"] == pytest.approx(expected["n_minus_1"]["worst_m"])

@@ -145,15 +145,15 @@ def test_objective_is_bit_identical_to_the_fused_loop(demo_problem: PlacementPro
     rx, haps_psi = prob.receivers, (psi.haps_los, psi.haps_nlos)
     for seed in range(2):
         pop = _population(prob, 40, seed)
-        for sat, weights, gdop in ((prob._sat, haps_psi, False), (prob._sat_unit, (1, 1), True)):
+        for sat, weights, gdop in ((prob.objective_data.satellites, haps_psi, False), (prob.gdop_data.satellites, (1, 1), True)):
             new_mean, new_each = _new(sat, rx, pop, weights, gdop=gdop)
             ref_mean, ref_each = _fused(sat, rx, pop, weights, gdop=gdop)
             np.testing.assert_array_equal(new_mean, ref_mean)
             np.testing.assert_array_equal(new_each, ref_each)
-        np.testing.assert_array_equal(prob.evaluate(pop).avg_peb_m, ref_mean_peb(prob, pop))
+        np.testing.assert_array_equal(prob.evaluate(pop).objective_m, ref_mean_peb(prob, pop))
         center = PlacementProblem(prob.scenario)  # the method's rule: every HAPS available
-        expected, _ = _fused(prob._sat, rx, pop, haps_psi, mask_deg=-90.0)
-        np.testing.assert_array_equal(center.evaluate(pop).avg_peb_m, expected)
+        expected, _ = _fused(prob.objective_data.satellites, rx, pop, haps_psi, mask_deg=-90.0)
+        np.testing.assert_array_equal(center.evaluate(pop).objective_m, expected)
     # the populations exercise the mask, both LOS outcomes and empty configurations
     sin_el, los = _numpy_geometry(prob, _population(prob, 40, 0))
     assert np.any(sin_el < np.sin(np.radians(10.0))) and 0.05 < los.mean() < 0.95
@@ -161,7 +161,7 @@ def test_objective_is_bit_identical_to_the_fused_loop(demo_problem: PlacementPro
 
 def ref_mean_peb(prob: PlacementProblem, pop: Population) -> np.ndarray:
     psi = prob.errors.information_weights()
-    return _fused(prob._sat, prob.receivers, pop, (psi.haps_los, psi.haps_nlos))[0]
+    return _fused(prob.objective_data.satellites, prob.receivers, pop, (psi.haps_los, psi.haps_nlos))[0]
 
 
 def _numpy_geometry(prob: PlacementProblem, pop: Population) -> tuple[np.ndarray, np.ndarray]:

@@ -371,7 +371,7 @@ def test_variation_children_feasible_for_haps_problem():
 
 
 def test_variation_children_feasible_with_user_pair_constraint():
-    placement = hapsmodel.PlacementProblem(hapsmodel.Scenario.load(DEMO), n_haps=(1, 4))
+    placement = hapsmodel.PlacementProblem(hapsmodel.Scenario.load(DEMO), n_min=1, n_max=4)
     placement.subject_to_pairs(min_separation_m(50000.0))
     problem = HapsSearchProblem(placement)  # repair projects with IPOPT
     rng = np.random.default_rng(22)

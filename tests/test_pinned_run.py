@@ -67,7 +67,7 @@ def test_seeded_demo_solve_reproduces_the_pinned_pareto_sets(tmp_path: Path) -> 
         assert result.counts[order].tolist() == counts
         np.testing.assert_allclose(result.F[order, 0], peb_m, rtol=1e-9)
         assert result.n_evaluations == 16 * 7 and result.status == "completed"
-        assert result.elite.n_haps == elite_count and result.elite.meets_threshold
+        assert result.elite.count == elite_count and result.elite.meets_threshold
         np.testing.assert_allclose(np.nansum(result.X), chart_sum, rtol=1e-9)
 
 

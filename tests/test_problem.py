@@ -39,10 +39,10 @@ def test_evaluate_equals_the_slow_reference_on_the_demo(demo: hm.Scenario) -> No
     prob = hm.PlacementProblem(demo, snapshots=list(demo.worst_epochs[:2]))
     configs = _random_configs(prob, 10, seed=4)
     ev = prob.evaluate(configs)
-    np.testing.assert_allclose(ev.avg_peb_m, prob.avg_peb_reference(configs), rtol=1e-9)
-    np.testing.assert_array_equal(ev.n_haps, [len(c) for c in configs])
+    np.testing.assert_allclose(ev.objective_m, prob.avg_peb_reference(configs), rtol=1e-9)
+    np.testing.assert_array_equal(ev.counts, [len(c) for c in configs])
     assert ev.feasible.all() and np.all(ev.total_violation == 0)
-    np.testing.assert_array_equal(ev.objectives[:, 1], ev.n_haps)
+    np.testing.assert_array_equal(ev.objectives[:, 1], ev.counts)
 
 
 def test_evaluate_equals_the_slow_reference_on_wall_street(shared_data: Path) -> None:
@@ -95,9 +95,8 @@ def test_the_methods_satellite_only_row_fits_the_sample_std_only() -> None:
     )
 
 
-def test_elite_rule() -> None:
-    prob = hm.PlacementProblem.__new__(hm.PlacementProblem)
-    prob.threshold_m = 18.0
+def test_elite_rule(demo: hm.Scenario) -> None:
+    prob = hm.PlacementProblem(demo, threshold_m=18.0)
     peb_m = np.array([17.0, 12.0, 17.5, 30.0, 16.0])
     counts = np.array([3, 5, 3, 1, 4])
     assert prob.elite(peb_m, counts) == hm.Elite(0, 3, 17.0, True)  # fewest, then lowest PEB
@@ -145,7 +144,7 @@ def test_the_scripting_guide_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(REPO)
     namespace: dict[str, object] = {}
     exec(compile(code, "docs/scripting.md", "exec"), namespace)
-    assert namespace["elite"].n_haps == 1 and namespace["prob"].is_feasible(namespace["fixed"])
+    assert namespace["elite"].count == 1 and namespace["prob"].is_feasible(namespace["fixed"])
 
 
 def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -194,7 +193,7 @@ def test_configuration_constraints_apply_to_the_whole_configuration(demo: hm.Sce
     """A constraint on all HAPS at once (every HAPS within 60 km of the first), checked against
     the same rule computed directly with numpy, for configurations of 1 to 4 HAPS (for one
     HAPS CasADi folds the rule to the constant True: always satisfied)."""
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     limit_m = 60e3
 
     def spread_m(P: ca.SX) -> ca.SX:
@@ -213,8 +212,8 @@ def test_configuration_constraints_apply_to_the_whole_configuration(demo: hm.Sce
         assert prob.violations(c)["spread"] == pytest.approx(expected, abs=1e-6)
     assert ev.violations["spread"][0] == 0.0 and (ev.violations["spread"] > 0).any()
     assert np.array_equal(ev.feasible, ev.total_violation == 0)
-    never = hm.PlacementProblem(demo, n_haps=(1, 4))
-    with pytest.raises(InvalidInputError, match=r"can never hold with 1 HAPS.*n_haps"):
+    never = hm.PlacementProblem(demo, n_min=1, n_max=4)
+    with pytest.raises(InvalidInputError, match=r"can never hold with 1 HAPS.*n_min"):
         never.subject_to_configuration(lambda P: spread_m(P) >= 1.0, name="apart")
 
 
@@ -230,3 +229,40 @@ def test_evaluate_normalizes_azimuth_and_hints_at_kilometres(
     code, out, _ = _run(capsys, "evaluate", str(DEMO_H5), "--haps", "40,60,20")
     assert code == 0 and "altitude_band by" in out
     assert "hint           altitudes are in metres: 20 m looks like kilometres" in out
+
+
+def test_a_problem_is_immutable_and_replace_makes_a_new_one(demo: hm.Scenario) -> None:
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
+    prob.subject_to(lambda p: p[2] <= ca.DM(1e9), name="anything")
+    with pytest.raises(AttributeError, match="immutable.*replace"):
+        prob.threshold_m = 20.0  # type: ignore[misc]
+    with pytest.raises(AttributeError, match="immutable"):
+        prob.settings = hm.ProblemSettings()  # type: ignore[misc]
+    other = prob.replace(threshold_m=20.0, haps_clock="own")
+    assert (prob.threshold_m, prob.haps_clock) == (18.0, "gps")  # unchanged
+    assert (other.threshold_m, other.haps_clock, other.count_bounds) == (20.0, "own", (1, 4))
+    assert "anything" in other.constraints and other.constraints is not prob.constraints
+    assert other.settings == prob.settings.replace(threshold_m=20.0, haps_clock="own")
+    # settings given as one value equal those given field by field
+    same = hm.PlacementProblem(demo, hm.ProblemSettings(n_min=1, n_max=4))
+    assert same.settings == prob.settings and same.settings.is_resolved
+    with pytest.raises(InvalidInputError, match="unknown problem setting"):
+        prob.replace(tau=3.0)
+
+
+def test_problem_settings_round_trip_through_a_result_file(demo: hm.Scenario, tmp_path) -> None:
+    spec = hm.ObjectiveSpec("horizontal", "p90", "n-1-worst", hm.Drift(800.0, 50.0))
+    settings = hm.ProblemSettings(n_min=2, n_max=3, errors="extreme-nlos", snapshots="all",
+                                  threshold_m=21.5, haps_availability="receiver",
+                                  objective=spec, haps_clock="own")  # fmt: skip
+    prob = hm.PlacementProblem(demo, settings)
+    result = hm.solve(prob, "asdnsga2", generations=1, pop_size=8, seed=1)
+    path = tmp_path / "r.h5"
+    result.save(path, prob, "scenarios/demo.h5")
+    run = hm.read_results(path)
+    assert run.settings == prob.settings and run.settings == settings.resolve(demo)
+    assert run.snapshot_indices == tuple(range(demo.epochs_unix_s.size))
+    again = run.make_problem(demo)
+    assert again.settings == prob.settings
+    assert np.array_equal(again.snapshot_indices, prob.snapshot_indices)
+    assert hm.ProblemSettings.from_dict(settings.to_dict()) == settings  # unresolved too

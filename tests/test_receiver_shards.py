@@ -29,32 +29,33 @@ def test_sharded_objective_equals_the_one_call_kernel(demo) -> None:
     whole = prob.avg_peb(population)
     n = prob.receivers.n
     for shard in (1, 7, n // 3, n, 10 * n):
-        prob.distribute(InProcess(), shard)
-        assert len(prob._shards.spans) == -(-n // shard)
-        np.testing.assert_allclose(prob.avg_peb(population), whole, rtol=1e-13)
-    prob.distribute(None)
-    assert np.array_equal(prob.avg_peb(population), whole)
+        sharded = prob.with_executor(InProcess(), shard)
+        assert len(sharded.shards.spans) == -(-n // shard)
+        np.testing.assert_allclose(sharded.avg_peb(population), whole, rtol=1e-13)
+        assert prob.shards is None  # the problem it came from is unchanged
+    assert np.array_equal(sharded.with_executor(None).avg_peb(population), whole)
 
 
 def test_shard_sums_add_up_to_the_per_receiver_values(demo) -> None:
     prob = hm.PlacementProblem(demo)
     population = _population(prob, 8)
     _, each = prob.avg_peb(population, per_receiver=True)  # (P, T, R) from the one-call kernel
-    prob.distribute(InProcess(), 11)
-    sums = np.stack([each[:, :, lo:hi].sum(axis=(1, 2)) for lo, hi in prob._shards.spans], 1)
-    np.testing.assert_allclose(prob.avg_peb(population), sums.sum(1) / each[0].size, rtol=1e-13)
+    sharded = prob.with_executor(InProcess(), 11)
+    sums = np.stack([each[:, :, lo:hi].sum(axis=(1, 2)) for lo, hi in sharded.shards.spans], 1)
+    np.testing.assert_allclose(sharded.avg_peb(population), sums.sum(1) / each[0].size, rtol=1e-13)
 
 
 @pytest.mark.parametrize("backend", list(BACKENDS))
 def test_shards_are_bit_identical_on_every_backend(demo, backend: str) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 5))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=5)
     population = [c for c in _population(prob) if len(c)]
     options = {"generations": 3, "pop_size": 12, "seed": 4}
-    prob.distribute(InProcess(), 50)
-    here, run_here = prob.avg_peb(population), run(prob, ["asdnsga2"], options)["asdnsga2"]
+    local = prob.with_executor(InProcess(), 50)
+    here, run_here = local.avg_peb(population), run(local, ["asdnsga2"], options)["asdnsga2"]
     with make_executor(**BACKENDS[backend]) as executor:
-        prob.distribute(executor, 50)
-        there, run_there = prob.avg_peb(population), run(prob, ["asdnsga2"], options)["asdnsga2"]
+        remote = prob.with_executor(executor, 50)
+        there = remote.avg_peb(population)
+        run_there = run(remote, ["asdnsga2"], options)["asdnsga2"]
     assert np.array_equal(here, there)
     assert np.array_equal(run_here.F, run_there.F)
     assert np.array_equal(run_here.X, run_there.X, equal_nan=True)
@@ -64,5 +65,5 @@ def test_bad_shard_sizes_are_refused(demo) -> None:
     prob = hm.PlacementProblem(demo)
     for bad in (0, -5, 2.5, True, "100"):
         with pytest.raises(InvalidInputError, match="shard_receivers"):
-            prob.distribute(InProcess(), bad)
-    assert prob._shards is None
+            prob.with_executor(InProcess(), bad)
+    assert prob.shards is None

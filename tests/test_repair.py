@@ -24,7 +24,7 @@ TOL = 1e-4  # FEASIBILITY_TOL, in metres here
 
 
 def _problem(demo: hm.Scenario, *, per_haps: bool = True) -> hm.PlacementProblem:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= SEPARATION_M, name="sep")
     if per_haps:
         c = ca.DM(prob.region.center_ecef_m)
@@ -159,7 +159,7 @@ def test_ipopt_takes_over_when_the_first_order_steps_do_not_settle(demo, monkeyp
 
 
 def test_an_impossible_constraint_keeps_the_projection_of_project(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 3))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=3)
     c = ca.DM(prob.region.center_ecef_m)
     prob.subject_to(lambda p: ca.norm_2(p - c) <= 5e3, name="too_near")  # below the band
     s = HapsSearchProblem(prob)

@@ -275,7 +275,7 @@ def test_inputs_find_the_recorded_scenario_and_name_cells(runs: dict[str, Path],
     data = load_inputs([folder])
     assert data.scenario_path == folder / "demo.h5" and data.warnings == []
     assert [(c.solver, c.dth, c.seed) for c in data.cells] == [("asdnsga2", 0.3, 2)]
-    assert data.problem.n_haps == (1, 4) and data.scenario.n_receivers == 2397
+    assert data.problem.count_bounds == (1, 4) and data.scenario.n_receivers == 2397
     run = read_results(runs["solve"])
     data = load_inputs([runs["solve"]], DEMO_H5)
     assert [(c.solver, c.dth, c.seed) for c in data.cells] == [

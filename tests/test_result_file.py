@@ -82,7 +82,7 @@ def test_round_trip_gives_equal_results(tmp_path: Path, problem: PlacementProble
     assert back.status == "completed" and back.solvers == TOYS
     assert (back.seed, back.generation, back.generations) == (4, 3, 3)
     assert (back.scenario_file, back.scenario_sha256) == ("demo.h5", file_sha256(DEMO_H5))
-    assert back.problem["n_max"] == 8 and back.problem["threshold_m"] == 18.0
+    assert back.settings.n_max == 8 and back.settings.threshold_m == 18.0
     for name in TOYS:
         a, b = results[name], back.results[name]
         assert isinstance(b, Result)

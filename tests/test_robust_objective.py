@@ -64,8 +64,8 @@ def test_snapshot_means_match_the_full_inverse_in_the_local_frame(problem, confi
         expected = _reference_bounds(problem, config).mean(axis=2)  # (3, T)
         for m, metric in enumerate(("3d", "horizontal", "vertical")):
             got = snapshot_means(
-                problem._sat, problem.receivers, pop.positions_ecef_m, pop.counts,
-                psi.haps_los, psi.haps_nlos, problem.haps_mask_deg, metric,
+                problem.objective_data.satellites, problem.receivers, pop.positions_ecef_m,
+                pop.counts, psi.haps_los, psi.haps_nlos, problem.haps_mask_deg, metric,
             )[c]  # fmt: skip
             np.testing.assert_allclose(got, expected[m], rtol=1e-9)
     horizontal = expected[1]
@@ -75,15 +75,8 @@ def test_snapshot_means_match_the_full_inverse_in_the_local_frame(problem, confi
 def test_the_3d_mean_is_the_methods_average_peb(problem, configs) -> None:
     spec = hm.ObjectiveSpec(metric="3d", epochs="mean")
     assert spec.is_method
-    values = hm.robust_objective.objective_values(
-        problem, *_arrays(problem, configs), hm.ObjectiveSpec(metric="3d", outage="none")
-    )
+    values = problem.value_of(hm.ObjectiveSpec(metric="3d", outage="none"), configs)
     np.testing.assert_allclose(values, problem.avg_peb(configs), rtol=1e-12)
-
-
-def _arrays(problem: hm.PlacementProblem, configs: list[np.ndarray]) -> tuple:
-    pop = problem.as_population(configs)
-    return pop.positions_ecef_m, pop.counts
 
 
 def test_a_percentile_over_epochs_is_numpys(demo, configs) -> None:
@@ -94,7 +87,7 @@ def test_a_percentile_over_epochs_is_numpys(demo, configs) -> None:
     np.testing.assert_allclose(
         prob.objective_value(configs[:1]), np.percentile(per_snapshot, 95), rtol=1e-9
     )
-    assert prob.evaluate(configs[:1]).avg_peb_m[0] == prob.objective_value(configs[:1])[0]
+    assert prob.evaluate(configs[:1]).objective_m[0] == prob.objective_value(configs[:1])[0]
 
 
 def test_n_minus_1_equals_removing_each_haps_by_hand(demo, problem, configs) -> None:
@@ -171,6 +164,6 @@ def test_bad_objective_values_are_refused(make, message) -> None:
 
 def test_an_outage_objective_plans_two_haps_or_more_by_default(demo) -> None:
     outage = hm.ObjectiveSpec(outage="n-1-mean")
-    assert hm.PlacementProblem(demo, objective=outage).n_haps == (2, 8)
-    assert hm.PlacementProblem(demo, n_haps=(1, 3), objective=outage).n_haps == (1, 3)
-    assert hm.PlacementProblem(demo, objective=hm.ObjectiveSpec(metric="vertical")).n_haps == (1, 8)
+    assert hm.PlacementProblem(demo, objective=outage).count_bounds == (2, 8)
+    assert hm.PlacementProblem(demo, n_min=1, n_max=3, objective=outage).count_bounds == (1, 3)
+    assert hm.PlacementProblem(demo, objective=hm.ObjectiveSpec(metric="vertical")).count_bounds == (1, 8)

@@ -21,7 +21,7 @@ from hapsmodel.row_terms import RowTerms, evaluate_rows
 
 def _problem(demo: hm.Scenario) -> hm.PlacementProblem:
     """Per-HAPS, pair and configuration constraints, all of replayable operations."""
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     c = ca.DM(prob.region.center_ecef_m)
     prob.subject_to(lambda p: ca.norm_2(p - c) <= 100e3, name="range")
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 30e3, name="sep")
@@ -71,7 +71,7 @@ def test_curvature_of_terms_without_multipliers_is_not_evaluated(demo) -> None:
 
 
 def test_constraints_with_other_operations_take_the_casadi_loop(demo, monkeypatch) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 3))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=3)
     prob.subject_to_pairs(lambda p, q: ca.norm_2(p - q) >= 30e3, name="sep")
     center = prob.region.center_ecef_m
     prob.subject_to(lambda p: ca.cos(1e-6 * ca.norm_2(p - center)) >= np.cos(0.1), name="cosine")

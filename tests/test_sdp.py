@@ -71,7 +71,7 @@ def test_relaxed_value_bounds_every_subset_from_below(demo, n: int) -> None:
 
 
 def test_rounding_gives_n_feasible_positions_with_their_true_peb(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     center = ca.DM(prob.region.center_ecef_m)
     prob.subject_to(lambda p: ca.norm_2(p - center) <= 60e3, name="range")
     result = run(prob, ["sdp"], {"sdp": SMALL})["sdp"]
@@ -86,7 +86,7 @@ def test_rounding_gives_n_feasible_positions_with_their_true_peb(demo) -> None:
 
 
 def test_a_warm_started_first_generation_is_never_worse_than_the_warm_start(demo) -> None:
-    prob = hm.PlacementProblem(demo, n_haps=(1, 4))
+    prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     warm = run(prob, ["sdp"], {"sdp": SMALL})["sdp"]
     started = run(prob, ["asdnsga2"], {"generations": 1, "pop_size": 12, "seed": 3},
                   warm_start=warm)["asdnsga2"]  # fmt: skip

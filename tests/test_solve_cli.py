@@ -80,7 +80,7 @@ def test_solve_prints_the_pareto_table_and_elites_then_info(
     assert code == 0, stderr
     info = read_results(out)
     assert info.status == "completed" and info.solvers == [TOY_NAME, TOY_WIDE_NAME]
-    assert info.seed == 3 and info.problem["threshold_m"] == 25.0
+    assert info.seed == 3 and info.settings.threshold_m == 25.0
     assert f"wrote {out}" in stdout
     lines = stdout.splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("HAPS"))
@@ -106,7 +106,7 @@ def test_solve_prints_the_pareto_table_and_elites_then_info(
     code, text, _ = _run(capsys, "info", out, "--json")
     data = json.loads(text)
     assert data["kind"] == "result" and data["solvers"] == [TOY_NAME, TOY_WIDE_NAME]
-    assert data["elites"][TOY_NAME]["count"] == info.results[TOY_NAME].elite.n_haps
+    assert data["elites"][TOY_NAME]["count"] == info.results[TOY_NAME].elite.count
     assert len(data["pareto_best_peb_m"][TOY_NAME]) == 8
 
 
@@ -118,7 +118,7 @@ def test_a_non_generational_solver_runs_through_solve_and_info(
     assert code == 0, stderr
     result = read_results(out).results[TOY_SCAN_NAME]
     assert result.generation == 8 and result.n_evaluations == 8 * 24
-    assert f"elite {TOY_SCAN_NAME}: {result.elite.n_haps} HAPS" in stdout
+    assert f"elite {TOY_SCAN_NAME}: {result.elite.count} HAPS" in stdout
     assert "8/8" in stderr  # its progress bar, sized by the solver's own step count
     code, summary, _ = _run(capsys, "info", out)
     assert code == 0 and f"{TOY_SCAN_NAME}      8          192" in summary

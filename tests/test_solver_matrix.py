@@ -144,7 +144,7 @@ def test_the_pareto_set_is_feasible_non_dominated_and_in_range(
     cell: Runner, solver: str, scenario: str, seed: int
 ) -> None:
     prob, result, _ = cell(solver, scenario, seed)
-    n_min, n_max = prob.n_haps
+    n_min, n_max = prob.count_bounds
     assert result.status == "completed" and result.solver == solver
     assert len(result.counts) >= 1
     assert np.all((result.counts >= n_min) & (result.counts <= n_max)), result.counts
@@ -177,7 +177,7 @@ def test_the_reported_peb_is_the_problems_own_and_the_elite_follows_the_rule(
     )
     elite = result.elite
     assert elite is not None
-    assert (elite.n_haps, elite.avg_peb_m, elite.meets_threshold, elite.feasible) == (
+    assert (elite.count, elite.objective_m, elite.meets_threshold, elite.feasible) == (
         count,
         peb_m,
         meets,

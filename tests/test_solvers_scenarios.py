@@ -94,4 +94,4 @@ def test_a_result_saves_and_reads_back(tmp_path: Path) -> None:
         np.testing.assert_array_equal(back.positions[key], value, err_msg=key)
     loaded = Result.load(tmp_path / "r.h5")
     np.testing.assert_array_equal(loaded.X, res.X)
-    assert loaded.configuration(loaded.elite.index).count == res.elite.n_haps
+    assert loaded.configuration(loaded.elite.index).count == res.elite.count

@@ -1,6 +1,7 @@
 """``hapsmodel compare``: the solver-comparison matrix and its summary tables.
 
-Every cell (scenario x error preset x solver x crossover threshold x seed) is one solver run
+Every cell (scenario x problem settings x solver x crossover threshold x seed; every setting
+flag may be repeated, and the matrix runs the product of the values) is one solver run
 (:func:`hapsmodel.solvers.matrix.plan_matrix`), run through the batch runner
 (:func:`hapsmodel.solvers.batch.run_batch`) on the executor of ``--workers`` /
 ``--scheduler``. This process writes each cell's result file as the cell arrives
@@ -30,6 +31,7 @@ from hapsmodel.cli.common import (
     stderr_console,
 )
 from hapsmodel.cli.dry_run import NOTHING_RUN, cells_text, problem_text
+from hapsmodel.cli.problem_options import setting_value
 from hapsmodel.comparison import (
     CellOutcome,
     check_hypervolume_available,
@@ -46,7 +48,7 @@ from hapsmodel.result import Result, write_results
 from hapsmodel.scenario import Scenario
 from hapsmodel.solvers import DEFAULT_SOLVERS, available_solvers
 from hapsmodel.solvers.batch import JobFailure, RunJob, run_batch
-from hapsmodel.solvers.matrix import Cell, plan_matrix
+from hapsmodel.solvers.matrix import SETTING_AXES, Cell, plan_matrix
 from hapsmodel.solvers.registry import make_options
 
 __all__ = ["compare"]
@@ -171,22 +173,25 @@ def _plan(scenario_files: tuple[str, ...], folder: Path, given: dict[str, Any]) 
     scenarios = _scenarios(scenario_files)
     inputs = [path for path, _ in scenarios.values()]
     _check_folder(folder, inputs)
+    axes = {
+        name: [setting_value(name, value) for value in given[name]]
+        for name in SETTING_AXES
+        if given[name]
+    }
     cells = plan_matrix(
         {name: scenario for name, (_, scenario) in scenarios.items()},
         given["solvers"] or list(DEFAULT_SOLVERS),
         given["seeds"],
-        errors=given["errors"],
+        settings=axes,
         dths=given["dth"],
         options=_common_options(given, given["option"]),
-        n_haps=(given["n_min"], given["n_max"]),
-        threshold_m=given["threshold_m"],
     )
     paths = list(scenarios.values())
-    problems: dict[tuple[int, str | None], PlacementProblem] = {}
+    problems: dict[tuple[int, str], PlacementProblem] = {}
     sha = {index: file_sha256(path) for index, (path, _) in enumerate(paths)}
     planned = []
     for cell, job in cells:
-        key = (job.scenario, job.errors)
+        key = (job.scenario, json.dumps(job.settings.to_dict(), sort_keys=True))
         if key not in problems:
             problems[key] = job.problem(paths[job.scenario][1])
         path = folder / _CELLS / f"{cell.stem}.h5"
@@ -245,6 +250,7 @@ def _execute(matrix: _Matrix, executor: Executor) -> list[CellOutcome]:
             problem=p.problem,
             result=p.done,
             error=p.error,
+            settings=p.cell.settings,
         )
         for p in planned
     ]
@@ -283,6 +289,31 @@ def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
     help="Error-model preset (repeat, or a comma list; default each scenario's).",
 )
 @click.option(
+    "--objective",
+    multiple=True,
+    metavar="WORDS",
+    help="Objective to sweep (repeat; words as for `hapsmodel solve --objective`, e.g. "
+    "--objective peb --objective vpeb; default the method's).",
+)
+@click.option(
+    "--haps-clock",
+    multiple=True,
+    type=click.Choice(["gps", "own"]),
+    help="HAPS time scale to sweep (repeat; default gps).",
+)
+@click.option(
+    "--haps-availability",
+    multiple=True,
+    type=click.Choice(["center", "receiver"]),
+    help="HAPS availability rule to sweep (repeat; default center, the method's).",
+)
+@click.option(
+    "--snapshots",
+    multiple=True,
+    type=click.Choice(["worst", "all"]),
+    help="Epochs the objective runs over, to sweep (repeat; default worst).",
+)
+@click.option(
     "--dth",
     multiple=True,
     callback=_thresholds,
@@ -301,9 +332,21 @@ def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
     help="Any other solver option, for every solver that takes it (repeat), e.g. "
     "coarse_az_step_deg=30 or max_evaluations=5000.",
 )
-@click.option("--n-min", type=int, help="Fewest HAPS (default the scenario's, at least 1).")
-@click.option("--n-max", type=int, help="Most HAPS (default the scenario's).")
-@click.option("--threshold-m", type=float, help="PEB threshold tau (default the scenario's).")
+@click.option(
+    "--n-min",
+    type=int,
+    multiple=True,
+    help="Fewest HAPS (repeat to sweep; default the scenario's).",
+)
+@click.option(
+    "--n-max", type=int, multiple=True, help="Most HAPS (repeat to sweep; default the scenario's)."
+)
+@click.option(
+    "--threshold-m",
+    type=float,
+    multiple=True,
+    help="PEB threshold tau (repeat to sweep; default the scenario's).",
+)
 @click.option(
     "-o",
     "--output",
@@ -319,9 +362,12 @@ def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
 )
 @executor_options
 def compare(scenario_files: tuple[str, ...], output: str, **given: Any) -> None:
-    """Compare solvers over scenarios, error presets, thresholds and seeds.
+    """Compare solvers over scenarios, problem settings, thresholds and seeds.
 
-    Every cell - scenario x preset x solver x dth x seed - is one run; its result file is
+    Every cell - scenario x settings x solver x dth x seed - is one run, where the settings
+    are the product of the values of every repeated setting flag (--errors, --objective,
+    --haps-clock, --haps-availability, --snapshots, --threshold-m, --n-min, --n-max); its
+    result file is
     saved in DIR/cells as it finishes, and DIR/summary.csv and DIR/summary.md hold, per solver
     and HAPS count, the best configuration's average PEB and day statistics, and per solver
     the hypervolume, evaluations and wall time: medians and min..max over seeds (see

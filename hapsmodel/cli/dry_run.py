@@ -56,15 +56,9 @@ def budget_text(options: SolverOptions) -> str:
 
 def problem_text(problem: PlacementProblem) -> str:
     """The problem a run optimizes, in one line."""
-    n_min, n_max = problem.n_haps or (None, None)
-    return (
-        f"{problem.scenario.metadata.get('name', 'scenario')}: {int(problem.scenario.roi.sum())} "
-        f"ROI receivers x {len(problem.snapshot_indices)} snapshots, {n_min}..{n_max} "
-        f"HAPS, tau {problem.threshold_m:g} m, errors {problem.errors.name}, HAPS availability "
-        f"{problem.haps_availability}, HAPS clock {problem.haps_clock}, objective "
-        f"{problem.objective.describe()}"
-    )
-
+    name = problem.scenario.metadata.get("name", "scenario")
+    sizes = f"{int(problem.scenario.roi.sum())} ROI receivers x {len(problem.snapshot_indices)}"
+    return f"{name}: {sizes} snapshots, {problem.settings.describe()}"
 
 
 def cells_text(

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
 from hapsmodel.cli.common import echo_summary
-from hapsmodel.robust_objective import Drift, ObjectiveSpec
+from hapsmodel.cli.problem_options import settings_given
+from hapsmodel.problem_settings import ProblemSettings
+from hapsmodel.robust_objective import Drift
 from hapsmodel.scenario import Scenario
 from hapsmodel.summaries import evaluation_report, format_evaluation
 
@@ -42,17 +45,18 @@ def _parse_haps(
 @click.option(
     "--haps-availability",
     type=click.Choice(["center", "receiver"]),
-    default="center",
-    show_default=True,
-    help="A HAPS counts at every ROI receiver once it meets the mask at the center, or only "
-    "above the mask at each receiver.",
+    help="A HAPS counts at every ROI receiver once it meets the mask at the center (center, "
+    "the default), or only above the mask at each receiver (receiver).",
 )
 @click.option(
     "--haps-clock",
     type=click.Choice(["gps", "own"]),
-    default="gps",
-    show_default=True,
-    help="The HAPS' time scale: GPS's or a clock of their own.",
+    help="The HAPS' time scale: GPS's (gps, the default) or a clock of their own (own).",
+)
+@click.option(
+    "--snapshots",
+    type=click.Choice(["worst", "all"]),
+    help="Epochs the averages run over: the worst snapshots (default) or every epoch.",
 )
 @click.option(
     "--objective",
@@ -78,21 +82,18 @@ def _parse_haps(
 def evaluate(
     scenario_file: str,
     haps: list[tuple[float, float, float]],
-    errors: str | None,
-    haps_availability: str,
-    haps_clock: str,
-    objective: str | None,
     drift_m: float | None,
     drift_vertical_m: float,
     as_json: bool,
+    **given: Any,
 ) -> None:
     """Average PEB, day statistics, GDOP and constraint check of a HAPS configuration, with
     its horizontal/vertical bounds and the average PEB with one HAPS down.
 
     Without --haps it reports the satellites alone.
     """
-    spec = ObjectiveSpec.parse(objective or "")
+    settings = ProblemSettings(**settings_given(given))
     drift = None if drift_m is None else Drift(drift_m, drift_vertical_m)
     scenario = Scenario.load(Path(scenario_file))
-    report = evaluation_report(scenario, haps, errors, haps_availability, spec, drift, haps_clock)
+    report = evaluation_report(scenario, haps, settings, drift)
     echo_summary(report, as_json, format_evaluation)

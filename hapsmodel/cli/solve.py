@@ -30,17 +30,17 @@ from hapsmodel.cli.common import (
     stderr_console,
 )
 from hapsmodel.cli.dry_run import NOTHING_RUN, budget_text, problem_text
+from hapsmodel.cli.problem_options import flag_of, settings_conflicts, settings_given
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.lock import exclusive_locks
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.ranging import preset
-from hapsmodel.result import ResultFile, problem_from_settings, read_results, write_results
-from hapsmodel.robust_objective import ObjectiveSpec
+from hapsmodel.result import ResultFile, read_results, write_results
 from hapsmodel.scenario import Scenario
-from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run, solver_info
+from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run
 from hapsmodel.solvers.run import check_resumable, solver_options
+from hapsmodel.solvers.warm_start import check_warm_start, warm_start_options
 from hapsmodel.summaries import elite_robustness_lines, format_result_summary, result_summary
 from hapsmodel.validation import whole_number
 
@@ -75,16 +75,7 @@ def _plan_new(
     every = given["checkpoint_every"]
     every = _DEFAULT_CHECKPOINT_EVERY if every is None else every
     whole_number("checkpoint_every", every, 0)
-    problem = PlacementProblem(
-        Scenario.load(scenario_path),
-        n_haps=(given["n_min"], given["n_max"]),
-        errors=given["errors"],
-        threshold_m=given["threshold_m"],
-        haps_availability=given["haps_availability"] or "center",
-        objective=ObjectiveSpec.parse(given["objective"] or ""),
-        snapshots=given["snapshots"] or "worst",
-        haps_clock=given["haps_clock"] or "gps",
-    )
+    problem = PlacementProblem(Scenario.load(scenario_path), **settings_given(given))
     output = output or Path.cwd() / f"{scenario_path.stem}_result.h5"
     hint = f", or --resume {output} to continue the run it holds"
     check_output(output, [scenario_path], overwrite, hint)
@@ -112,28 +103,8 @@ def _check_same_run(recorded: ResultFile, given: dict[str, Any]) -> None:
         values = {r.options.get(option) for r in recorded.results.values()} - {None}
         if given[key] is not None and {unit(given[key])} != values:
             raise _conflict(f"--{key.replace('_', '-')}", given[key], sorted(values) or "unset")
-    settings = recorded.problem
-    for key, flag in (("n_min", "--n-min"), ("n_max", "--n-max"), ("threshold_m", "--threshold-m")):
-        if given[key] is not None and given[key] != settings[key]:
-            raise _conflict(flag, given[key], settings[key])
-    recorded_clock = settings.get("haps_clock", "gps")
-    if given["haps_clock"] not in (None, recorded_clock):
-        raise _conflict("--haps-clock", given["haps_clock"], recorded_clock)
-    recorded_rule = settings.get("haps_availability", "receiver")
-    if given["haps_availability"] not in (None, recorded_rule):
-        raise _conflict("--haps-availability", given["haps_availability"], recorded_rule)
-    if given["errors"] is not None and preset(given["errors"]).to_dict() != settings["errors"]:
-        raise _conflict("--errors", given["errors"], settings["errors"]["name"])
-    if given["snapshots"] is not None:
-        raise InvalidInputError(
-            "--snapshots is fixed when a run starts (the result file records its epochs); drop "
-            "it to resume, or start a new run with -o NEW.h5"
-        )
-    recorded_objective = ObjectiveSpec.from_dict(settings.get("objective") or {})
-    if given["objective"] is not None and ObjectiveSpec.parse(given["objective"]) != (
-        recorded_objective
-    ):
-        raise _conflict("--objective", given["objective"], recorded_objective.to_dict())
+    for name in settings_conflicts(recorded.settings, settings_given(given)):
+        raise _conflict(flag_of(name), given[name], recorded.settings.label(name))
 
 
 def _plan_resume(
@@ -160,7 +131,7 @@ def _plan_resume(
     every = given["checkpoint_every"]
     every = recorded.checkpoint_every if every is None else every
     whole_number("checkpoint_every", every, 0)
-    problem = problem_from_settings(scenario, recorded.problem)
+    problem = recorded.make_problem(scenario)
     output = output or resume
     if output.resolve() != resume.resolve():
         check_output(output, [scenario_path, resume], overwrite)
@@ -214,8 +185,9 @@ def _execute(plan: _Plan, executor: Executor) -> dict[str, Any]:
     """Run the plan with a progress bar per solver, checkpoints and the Ctrl-C handler;
     independent work of the solvers (greedy's candidate chunks, receiver shards of the
     objective) on ``executor``."""
+    problem = plan.problem
     if plan.shard_receivers is not None:
-        plan.problem.distribute(executor, plan.shard_receivers)
+        problem = problem.with_executor(executor, plan.shard_receivers)
     warm_start = _warm_start(plan)
     threshold_m = float(plan.problem.threshold_m)
     columns = (
@@ -265,7 +237,7 @@ def _execute(plan: _Plan, executor: Executor) -> dict[str, Any]:
     try:
         with _deferred_interrupt() as stop:
             return run(
-                plan.problem,
+                problem,
                 plan.names,
                 plan.options,
                 on_step=on_step,
@@ -305,7 +277,9 @@ def _warm_start(plan: _Plan) -> Any:
     if plan.warm_start is None:
         return None
     click.echo("warm start: solving the SDP relaxation for every count ...", err=True)
-    result = run(plan.problem, ["sdp"], {"sdp": {}})["sdp"]
+    seed = next(iter(plan.options.values())).seed
+    options = warm_start_options({}, seed)
+    result = run(plan.problem, [plan.warm_start], {plan.warm_start: options})[plan.warm_start]
     peb = ", ".join(f"{c.count}: {c.avg_peb_m:.2f} m" for c in result.pareto)
     click.echo(f"warm start: sdp configurations (average PEB) {peb}", err=True)
     return result
@@ -313,14 +287,7 @@ def _warm_start(plan: _Plan) -> Any:
 
 def _check_warm_start(plan: _Plan, warm_start: str | None) -> None:
     """``--warm-start`` only on a new run whose solvers all take one."""
-    if warm_start is None:
-        return
-    refusing = [n for n in plan.names if not solver_info(n).accepts_warm_start]
-    if refusing:
-        raise InvalidInputError(
-            f"solver(s) {', '.join(refusing)} take no warm start; drop --warm-start or those "
-            "--solver options"
-        )
+    check_warm_start(plan.names, warm_start)
     plan.warm_start = warm_start
 
 

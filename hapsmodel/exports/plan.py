@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.geodesy import ecef_to_lla
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Configuration, Result, ResultFile, problem_from_settings
+from hapsmodel.result import Configuration, Result, ResultFile
 from hapsmodel.scenario import Scenario
 
 __all__ = [
@@ -178,7 +178,7 @@ def build_plan(
         )
     result = run.results[name]
     members = chosen_members(result, counts, all_counts)
-    problem = problem_from_settings(scenario, run.problem)
+    problem = run.make_problem(scenario)
     ecef = [result.positions["ecef_m"][i, : result.counts[i]] for i in members]
     peb_m = _receiver_peb_m(problem, [np.zeros((0, 3)), *ecef])
     roi = scenario.roi_indices

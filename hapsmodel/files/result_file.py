@@ -315,8 +315,8 @@ def _read_elite(elite: h5py.Group, k: int) -> dict[str, Any] | None:
         return None
     return {
         "index": index,
-        "n_haps": read_int(elite, "count"),
-        "avg_peb_m": _float_attr(elite, "avg_peb_m"),
+        "count": read_int(elite, "count"),
+        "objective_m": _float_attr(elite, "avg_peb_m"),
         "meets_threshold": bool(attr(elite, "meets_threshold")),
         "feasible": bool(attr(elite, "feasible")),
     }

@@ -21,7 +21,7 @@ from typing import Any
 from hapsmodel.comparison import CellOutcome
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import ResultFile, problem_from_settings, read_results
+from hapsmodel.result import ResultFile, read_results
 from hapsmodel.scenario import Scenario
 from hapsmodel.scenario_match import check_scenario_sha, find_scenario
 
@@ -130,13 +130,14 @@ def load_inputs(
     paths = result_paths(inputs)
     runs = [read_results(path) for path in paths]
     _same(runs, "scenarios (SHA-256)", lambda run: run.scenario_sha256)
-    _same(runs, "problems (counts, tau, errors, snapshots)", lambda run: run.problem)
+    _same(runs, "problems (settings)", lambda run: run.settings.to_dict())
+    _same(runs, "problems (snapshots)", lambda run: run.snapshot_indices)
     relpaths = [run.scenario_relpath for run in runs]
     scenario_path = find_scenario(runs[0].scenario_file, paths, scenario, relpaths)
     warning = check_scenario_sha(scenario_path, runs[0].scenario_sha256, force, "report")
     warnings = [warning] if warning else []
     loaded = Scenario.load(scenario_path)
-    problem = problem_from_settings(loaded, runs[0].problem)
+    problem = runs[0].make_problem(loaded)
     cells = []
     for path, run in zip(paths, runs, strict=True):
         for solver, result in run.results.items():

@@ -8,7 +8,6 @@ from typing import Any
 from hapsmodel.comparison_report import format_summary_markdown
 from hapsmodel.reporting.figure_set import ReportFigure, Skipped
 from hapsmodel.reporting.inputs import ReportInputs
-from hapsmodel.robust_objective import robustness
 
 __all__ = ["report_markdown"]
 
@@ -32,7 +31,7 @@ def _beyond(data: ReportInputs) -> list[str]:
         if cell.result is None or cell.result.elite is None:
             continue
         best = cell.result.configuration(cell.result.elite.index)
-        b = robustness(data.problem, best.ecef_m)
+        b = data.problem.robustness(best.ecef_m)
         n1 = b["n_minus_1"] or {"worst_m": float("nan"), "mean_m": float("nan")}
         rows.append(
             f"| {cell.solver} | {cell.seed} | {best.count} | {best.avg_peb_m:.3f} | "
@@ -67,8 +66,7 @@ def _head(data: ReportInputs) -> list[str]:
         "",
         f"Scenario: `{data.scenario_path}` ({data.scenario.n_receivers} receivers, "
         f"{int(data.scenario.roi.sum())} in the ROI, {data.scenario.epochs_unix_s.size} epochs). "
-        f"Problem: {p.n_haps[0]}..{p.n_haps[1]} HAPS, tau {p.threshold_m:g} m, "
-        f"{p.errors.name} errors, {p.snapshot_indices.size} snapshots.",
+        f"Problem: {p.settings.describe()}; {p.snapshot_indices.size} snapshots.",
     ]
     for warning in data.warnings:
         lines += ["", f"**Warning:** {warning}"]
