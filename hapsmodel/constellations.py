@@ -42,10 +42,10 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.gnss_systems import SYSTEMS
 from hapsmodel.orbits import (
     OrbitSet,
-    _as_epochs,
-    _elapsed_since_nominal_epoch_s,
-    _skyfield_time,
+    as_epochs,
+    elapsed_since_nominal_epoch_s,
     nominal_gps_positions,
+    skyfield_time,
 )
 
 __all__ = [
@@ -116,9 +116,9 @@ class WalkerConstellation:
 
     def positions(self, epochs_unix_s: ArrayLike) -> OrbitSet:
         """ECEF positions (E, t, 3) of the slots at the epochs (UTC unix seconds)."""
-        epochs = _as_epochs(epochs_unix_s)
-        t = _skyfield_time(epochs)
-        elapsed_s = _elapsed_since_nominal_epoch_s(t)[:, None]
+        epochs = as_epochs(epochs_unix_s)
+        t = skyfield_time(epochs)
+        elapsed_s = elapsed_since_nominal_epoch_s(t)[:, None]
         raan0_deg, arg_lat0_deg = self.slots_deg()
         arg_lat = np.radians(arg_lat0_deg) + self.mean_motion_rad_s * elapsed_s
         raan = np.radians(raan0_deg) + self.raan_rate_rad_s * elapsed_s

@@ -127,7 +127,7 @@ def epoch_grid(
     return start_unix_s + float(step_s) * np.arange(int(count), dtype=float)
 
 
-def _as_epochs(epochs_unix_s: ArrayLike) -> NDArray[np.float64]:
+def as_epochs(epochs_unix_s: ArrayLike) -> NDArray[np.float64]:
     epochs = np.asarray(epochs_unix_s, dtype=float)
     if epochs.ndim != 1 or epochs.size == 0 or not np.all(np.isfinite(epochs)):
         raise InvalidInputError(
@@ -143,7 +143,7 @@ def _timescale() -> Timescale:
     return load.timescale(builtin=True)
 
 
-def _skyfield_time(epochs_unix_s: NDArray[np.float64]) -> Time:
+def skyfield_time(epochs_unix_s: NDArray[np.float64]) -> Time:
     # Split into whole days and seconds of day: ts.utc(1970, 1, 1, 0, 0, unix_s) would count
     # the leap seconds inserted since 1970 as elapsed seconds, which unix time does not.
     days, seconds = np.divmod(epochs_unix_s, _DAY_S)
@@ -277,11 +277,11 @@ def tle_positions(path: str | Path, epochs_unix_s: ArrayLike, system: str = "gps
         ``"auto"`` cannot tell, or if SGP4 reports an error for a satellite at some epoch
         (the message names the satellite).
     """
-    epochs = _as_epochs(epochs_unix_s)
+    epochs = as_epochs(epochs_unix_s)
     path = Path(path)
     records = load_tle_file(path)
     systems = _tle_systems(records, system, path)
-    t = _skyfield_time(epochs)
+    t = skyfield_time(epochs)
     ecef_m = np.stack([_satellite_ecef_m(record, t, path) for record in records], axis=1)
     return OrbitSet(tuple(r[0] for r in records), epochs, ecef_m, systems)
 
@@ -332,7 +332,7 @@ RAAN referenced to FK5/J2000 with a Greenwich hour angle of 18h36m14.4s at the e
 # lies between the two, so using GMST for the Earth rotation is consistent with it.
 
 
-def _elapsed_since_nominal_epoch_s(t: Time) -> NDArray[np.float64]:
+def elapsed_since_nominal_epoch_s(t: Time) -> NDArray[np.float64]:
     """SI seconds (TT) since the slot epoch; includes leap seconds, unlike unix time."""
     t0 = _timescale().from_datetime(NOMINAL_GPS_EPOCH_UTC)
     return ((t.whole - t0.whole) + (t.tt_fraction - t0.tt_fraction)) * _DAY_S
@@ -388,9 +388,9 @@ def nominal_gps_positions(epochs_unix_s: ArrayLike) -> OrbitSet:
     OrbitSet
         Satellites named ``"A1" .. "F4"``, ECEF metres, shape (E, 24, 3).
     """
-    epochs = _as_epochs(epochs_unix_s)
-    t = _skyfield_time(epochs)
-    elapsed_s = _elapsed_since_nominal_epoch_s(t)[:, None]
+    epochs = as_epochs(epochs_unix_s)
+    t = skyfield_time(epochs)
+    elapsed_s = elapsed_since_nominal_epoch_s(t)[:, None]
     names, raan_deg, arg_lat_deg = zip(*NOMINAL_GPS_SLOTS, strict=True)
     mean_motion_rad_s = np.sqrt(GPS_MU_M3_S2 / NOMINAL_GPS_SEMI_MAJOR_AXIS_M**3)
     arg_lat_rad = np.radians(arg_lat_deg) + mean_motion_rad_s * elapsed_s

@@ -79,7 +79,7 @@ def reduced_terms(
         part = peb.fim_terms(u[..., own, :], w[..., own])
         b, c = part[6:9], part[9]
         inv_c = np.divide(1.0, c, out=np.zeros_like(c), where=c > 0.0)
-        for k, (i, j) in enumerate(peb._PAIRS):
+        for k, (i, j) in enumerate(peb.BLOCK_PAIRS):
             terms[k] -= b[i] * b[j] * inv_c
     return terms
 

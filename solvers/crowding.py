@@ -17,8 +17,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.solvers.matching import _annd_matrix
-from hapsmodel.solvers.sorting import _crowding
+from hapsmodel.solvers.matching import annd_matrix_kernel
+from hapsmodel.solvers.sorting import crowding_kernel
 
 __all__ = ["front_measures", "pairwise_sum"]
 
@@ -100,7 +100,7 @@ def _decision_raw(X: NDArray, counts: NDArray) -> NDArray:
     k = X.shape[0]
     if k <= 1:
         return np.ones(k)
-    D = _annd_matrix(X, counts)
+    D = annd_matrix_kernel(X, counts)
     out = np.empty(k)
     for i in range(k):
         first = second = np.inf
@@ -119,7 +119,7 @@ def _decision_raw(X: NDArray, counts: NDArray) -> NDArray:
 def _front(X, counts, F, members, d_dec, d_obj, scd):  # type: ignore[no-untyped-def]
     k = members.size
     dec = _normalized(_decision_raw(X[members], counts[members]))
-    obj = _normalized(np.full(k, np.inf) if k <= 2 else _crowding(F[members]))
+    obj = _normalized(np.full(k, np.inf) if k <= 2 else crowding_kernel(F[members]))
     mean_dec, mean_obj = pairwise_sum(dec, 0, k) / k, pairwise_sum(obj, 0, k) / k
     for t in range(k):
         i = members[t]

@@ -21,7 +21,7 @@ __all__ = ["annd", "annd_matrix", "as_blocks", "decision_crowding"]
 
 
 @numba.njit(cache=True)
-def _greedy_match(s: NDArray, l: NDArray, m: NDArray) -> float:  # noqa: E741
+def greedy_match_kernel(s: NDArray, l: NDArray, m: NDArray) -> float:  # noqa: E741
     """Match rows of ``s`` in order to their nearest unmatched row of ``l``; fill ``m``."""
     used = np.zeros(l.shape[0], dtype=np.bool_)
     total = 0.0
@@ -45,7 +45,7 @@ def _greedy_match(s: NDArray, l: NDArray, m: NDArray) -> float:  # noqa: E741
 
 
 @numba.njit(cache=True)
-def _annd_matrix(X: NDArray, counts: NDArray) -> NDArray:
+def annd_matrix_kernel(X: NDArray, counts: NDArray) -> NDArray:
     """Kernel of :func:`annd_matrix` (entry (i, j), i < j, is ``annd(X[i], X[j])``)."""
     P = X.shape[0]
     D = np.zeros((P, P))
@@ -54,7 +54,7 @@ def _annd_matrix(X: NDArray, counts: NDArray) -> NDArray:
         for j in range(i + 1, P):
             a = X[i, : counts[i]]
             b = X[j, : counts[j]]
-            d = _greedy_match(a, b, m) if counts[i] <= counts[j] else _greedy_match(b, a, m)
+            d = greedy_match_kernel(a, b, m) if counts[i] <= counts[j] else greedy_match_kernel(b, a, m)
             D[i, j] = d
             D[j, i] = d
     return D
@@ -96,7 +96,7 @@ def annd(a: ArrayLike, b: ArrayLike) -> tuple[float, NDArray[np.int64]]:
         raise InvalidInputError(f"block widths differ: {a.shape[1]} vs {b.shape[1]}")
     s, l = (a, b) if len(a) <= len(b) else (b, a)  # noqa: E741
     m = np.empty(len(s), dtype=np.int64)
-    return float(_greedy_match(s, l, m)), m
+    return float(greedy_match_kernel(s, l, m)), m
 
 
 def annd_matrix(X: ArrayLike, counts: ArrayLike) -> NDArray[np.float64]:
@@ -121,7 +121,7 @@ def annd_matrix(X: ArrayLike, counts: ArrayLike) -> NDArray[np.float64]:
     active = np.arange(X.shape[1])[None, :] < counts[:, None]
     if not np.all(np.isfinite(X[active])):
         raise InvalidInputError("active blocks must be finite")
-    return _annd_matrix(X, counts)
+    return annd_matrix_kernel(X, counts)
 
 
 def decision_crowding(X: ArrayLike, counts: ArrayLike) -> NDArray[np.float64]:

@@ -245,7 +245,7 @@ def fronts(ranks: ArrayLike) -> list[NDArray[np.int64]]:
 
 
 @numba.njit(cache=True)
-def _crowding(F: NDArray) -> NDArray:
+def crowding_kernel(F: NDArray) -> NDArray:
     """Kernel of :func:`crowding_distance` for three or more members."""
     k, m = F.shape
     d = np.zeros(k)
@@ -283,7 +283,7 @@ def crowding_distance(F: ArrayLike) -> NDArray[np.float64]:
     F = _objectives(F)
     if len(F) <= 2:
         return np.full(len(F), np.inf)
-    return _crowding(np.ascontiguousarray(F))
+    return crowding_kernel(np.ascontiguousarray(F))
 
 
 def normalized_crowding(d: ArrayLike) -> NDArray[np.float64]:

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.matching import _greedy_match
+from hapsmodel.solvers.matching import greedy_match_kernel
 from hapsmodel.solvers.sorting import (
     crowding_distance,
     dominates,
@@ -149,7 +149,7 @@ def _matched_rows(X, counts, T, use, out):  # type: ignore[no-untyped-def]
         if not use[i]:
             continue
         n = counts[i]
-        _greedy_match(X[i, :n], T[i, :n], match)
+        greedy_match_kernel(X[i, :n], T[i, :n], match)
         for j in range(n):
             out[i, j] = T[i, match[j]]
 

@@ -34,7 +34,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hapsmodel.solvers.matching import _greedy_match
+from hapsmodel.solvers.matching import greedy_match_kernel
 from hapsmodel.solvers.operators import (
     blx_values,
     pm_values,
@@ -181,7 +181,7 @@ def _plan_kernel(X, counts, pairs, sbx, cross, mut, params, words, state, out): 
                 n[0] = n[1] = n_min
             s, l = (i, j) if ni <= nj else (j, i)  # noqa: E741
             ns, nl = min(ni, nj), max(ni, nj)
-            _greedy_match(X[s, :ns], X[l, :nl], match)
+            greedy_match_kernel(X[s, :ns], X[l, :nl], match)
             for layer in range(3 if sbx[k] else 2):
                 _draw(words, state, op_u, n_ops, ns, d, layer)
             for c in range(2):

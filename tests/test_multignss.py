@@ -151,7 +151,7 @@ def test_per_system_information_weights() -> None:
 
 def _inertial(orbit: orbits.OrbitSet) -> np.ndarray:
     """Positions in the GMST-rotated (inertial) frame the nominal models are built in."""
-    gmst = np.radians(15.0 * np.asarray(orbits._skyfield_time(orbit.epochs_unix_s).gmst))
+    gmst = np.radians(15.0 * np.asarray(orbits.skyfield_time(orbit.epochs_unix_s).gmst))
     c, s = np.cos(gmst)[:, None], np.sin(gmst)[:, None]
     x, y, z = np.moveaxis(orbit.ecef_m, -1, 0)
     return np.stack([c * x - s * y, s * x + c * y, z], axis=-1)

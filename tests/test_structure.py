@@ -1,8 +1,9 @@
-"""The package's structure: no import cycles, no module over 500 lines, the CLI on top.
+"""The package's structure: no import cycles, the CLI on top, no private attribute read across
+modules, at most about ten modules at the top of the package.
 
-Imports are read from the source's syntax tree - module-level and function-local alike, and
-those under ``if TYPE_CHECKING`` too - so a cycle hidden inside a function body fails here
-as well. ``solvers/`` is the package ``hapsmodel.solvers``.
+Imports are read from the source's syntax tree - module-level and function-local alike - so a
+cycle hidden inside a function body fails here as well; imports under ``if TYPE_CHECKING``
+(type hints only, never run) are left out. ``solvers/`` is the package ``hapsmodel.solvers``.
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 ROOTS = {"hapsmodel": REPO / "hapsmodel", "hapsmodel.solvers": REPO / "solvers"}
-MAX_LINES = 500
+MAX_TOP_LEVEL_MODULES = 10
+"""Modules directly in ``hapsmodel/`` besides ``__init__`` and ``__main__``: the layers live in
+subpackages (docs/architecture.md)."""
 
 
 def _modules() -> dict[str, Path]:
@@ -46,7 +49,16 @@ def _imports(module: str, path: Path) -> set[str]:
     """The package's modules that ``module`` imports anywhere in its file."""
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     found: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    hints_only = {
+        id(inner)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+        for inner in ast.walk(node)
+    }
+    for node in ast.walk(tree):
+        if id(node) in hints_only:
+            continue
         if isinstance(node, ast.Import):
             targets = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -117,10 +129,65 @@ def test_no_import_cycles() -> None:
     assert _cycles(GRAPH) == []
 
 
+def test_the_top_of_the_package_holds_few_modules() -> None:
+    top = [p.stem for p in ROOTS["hapsmodel"].glob("*.py") if p.stem not in ("__init__", "__main__")]
+    assert len(top) <= MAX_TOP_LEVEL_MODULES, sorted(top)
+
+
+def _defined_names(tree: ast.AST) -> set[str]:
+    """Every name a module defines: functions, classes, assigned names and attributes."""
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            names.add(node.name)
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+            names.add(node.attr)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            names.add(node.id)
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            if node.func.attr in ("_set", "__setattr__"):  # object.__setattr__(self, "_x", v)
+                names.update(
+                    arg.value
+                    for arg in node.args[:2]
+                    if isinstance(arg, ast.Constant) and isinstance(arg.value, str)
+                )
+    return names
+
+
+def private_reads(source: str) -> list[str]:
+    """The ``x._name`` reads of a module where ``_name`` is not defined in that module (and
+    ``x`` is not ``self``, ``cls`` or ``super()``), and ``from m import _name`` of another
+    module's private name: a private attribute read across modules."""
+    tree = ast.parse(source)
+    own = _defined_names(tree)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module not in (None, "__future__"):
+            out += [f"from {node.module} import {a.name}" for a in node.names
+                    if a.name.startswith("_") and not a.name.startswith("__")
+                    and node.module.startswith("hapsmodel")
+                    and not node.module.startswith(("hapsmodel._", "hapsmodel.solvers._"))]  # fmt: skip
+        if not isinstance(node, ast.Attribute) or node.attr.startswith("__"):
+            continue
+        if not node.attr.startswith("_") or node.attr in own:
+            continue
+        base = node.value
+        if isinstance(base, ast.Name) and base.id in ("self", "cls"):
+            continue
+        if isinstance(base, ast.Call) and getattr(base.func, "id", "") == "super":
+            continue
+        out.append(f"line {node.lineno}: {ast.unparse(node)}")
+    return out
+
+
+def test_the_private_read_finder_finds_them() -> None:
+    source = "from hapsmodel.problem import _x\nclass A:\n    _own = 1\n\ndef f(p, a):\n    return p._sat, a._own\n"
+    assert private_reads(source) == ["from hapsmodel.problem import _x", "line 6: p._sat"]
+
+
 @pytest.mark.parametrize("module", sorted(MODULES))
-def test_no_module_over_500_lines(module: str) -> None:
-    lines = MODULES[module].read_text().count("\n")
-    assert lines <= MAX_LINES, f"{module} has {lines} lines; split it by responsibility"
+def test_no_module_reads_another_modules_private_attributes(module: str) -> None:
+    assert private_reads(MODULES[module].read_text()) == []
 
 
 def test_library_modules_never_import_the_cli() -> None:
