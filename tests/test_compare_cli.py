@@ -417,3 +417,48 @@ def test_the_help_says_a_failed_cell_exits_2(capsys: pytest.CaptureFixture[str])
     assert code == 0
     assert "exit code is then 2" in " ".join(out.split())
     assert "--dth" in out and "--seeds" in out and "--workers" in out
+
+
+def test_compare_sweeps_objectives_and_the_availability_rule(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Two objectives x one availability rule: two cells, each named by its settings and
+    recording them; summary.csv has a column per swept setting naming both objectives; the
+    best value per count is the objective's, avg_peb_m the method's PEB of that member."""
+    folder = tmp_path / "sweep"
+    args = [DEMO_H5, "--solver", "asdnsga2", "--objective", "peb", "--objective", "vpeb",
+            "--haps-availability", "receiver", "--seeds", "1", "--generations", "2",
+            "--pop-size", "8", "--n-max", "3", "-o", folder]  # fmt: skip
+    code, stdout, stderr = _run(capsys, *args)
+    assert code == 0, stderr
+    stems = sorted(p.stem for p in (folder / "cells").glob("*.h5"))
+    assert stems == [
+        "demo__baseline__objective-peb__availability-receiver__nmax-3__asdnsga2__seed0",
+        "demo__baseline__objective-vpeb__availability-receiver__nmax-3__asdnsga2__seed0",
+    ]
+    scenario = Scenario.load(DEMO_H5)
+    for stem, metric in zip(stems, ("3d", "vertical"), strict=True):
+        run = read_results(folder / "cells" / f"{stem}.h5")
+        assert run.settings.objective.metric == metric
+        assert (run.settings.haps_availability, run.settings.n_max) == ("receiver", 3)
+        problem = run.make_problem(scenario)
+        result = run.results["asdnsga2"]
+        best = {int(n): v for n, v in result.best_by_count().items()}
+        rows = [r for r in _rows(folder) if r["objective"] == ("peb" if metric == "3d" else
+                "vpeb") and r["solver"] == "asdnsga2"]  # fmt: skip
+        for n, value in best.items():
+            row = {r["metric"]: float(r["median"]) for r in rows if r["n_haps"] == str(n)}
+            assert row["objective_m"] == value
+            member = np.flatnonzero((result.counts == n) & (result.F[:, 0] == value))[0]
+            config = result.positions["ecef_m"][member, :n]
+            assert row["avg_peb_m"] == float(problem.avg_peb([config])[0])
+            if metric == "vertical":
+                assert row["objective_m"] < row["avg_peb_m"]  # VPEB below the 3D bound
+    header = (folder / "summary.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["scenario", "errors", "objective", "haps_availability"]
+    assert {r["objective"] for r in _rows(folder)} == {"peb", "vpeb"}
+    assert {r["haps_availability"] for r in _rows(folder)} == {"receiver"}
+    md = (folder / "summary.md").read_text()
+    assert "## Overview" in md and "| objective | haps_availability | n_max |" in md
+    code, stdout, _ = _run(capsys, *args)  # again: both cells finished, skipped
+    assert code == 0 and "2 already finished (skipped), 0 run now" in stdout
