@@ -34,9 +34,9 @@ import casadi as ca
 import numpy as np
 
 import hapsmodel as hm
-from hapsmodel import geodesy
-from hapsmodel.compiled_constraint import FEASIBILITY_TOL
-from hapsmodel.projection import REPAIR_PATHS, repair_tally
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.constraints.compiled import FEASIBILITY_TOL
+from hapsmodel.model.repair.projection import REPAIR_PATHS, repair_tally
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 SEPARATION_M = 30e3

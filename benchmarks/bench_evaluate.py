@@ -31,12 +31,13 @@ import numba
 import numpy as np
 
 from benchmarks._shared_data import shared_data
-from hapsmodel import PlacementProblem, peb
-from hapsmodel.build import build_scenario
-from hapsmodel.problem import Population
+from hapsmodel import PlacementProblem
+from hapsmodel.gnss import peb
+from hapsmodel.model.problem import Population
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.sources import source_geometry
+from hapsmodel.scenario.spec import load_spec
 from hapsmodel.solvers.search import HapsSearchProblem
-from hapsmodel.sources import source_geometry
-from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
 POPULATION, TARGET_PER_S = 100, 30_000

@@ -4,8 +4,8 @@ Builds the Wall Street scenario (``../shared/data``), places two HAPS (a step in
 of a greedy run), and times, on slices of the method's full grid (0.1 deg x 0.1 deg x 1 km,
 14.4 M candidates), all measured in this run:
 
-* the rank-one kernel (:func:`hapsmodel.rank_one.candidate_means`): candidate x receiver x
-  snapshot updates per second, in float64 and screened (float32 updates, what the default
+* the rank-one kernel (:func:`hapsmodel.model.objective.rank_one.candidate_means`): candidate x
+  receiver x snapshot updates per second, in float64 and screened (float32 updates, what the default
   ``precision="mixed"`` scans the grid with), and the screening's largest relative error;
 * the straightforward reference: every candidate's configuration through
   ``PlacementProblem.avg_peb`` (the FIM rebuilt from every source, closed-form PEB), and the
@@ -35,12 +35,12 @@ import numpy as np
 
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem, Result, solve
-from hapsmodel.build import build_scenario
 from hapsmodel.executor import make_executor
-from hapsmodel.grid import CandidateGrid
-from hapsmodel.rank_one import CurrentFim, candidate_means
+from hapsmodel.model.grid import CandidateGrid
+from hapsmodel.model.objective.rank_one import CurrentFim, candidate_means
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.spec import load_spec
 from hapsmodel.solvers.run import run
-from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
 STEPS, GOAL_MIN = 8, 20.0

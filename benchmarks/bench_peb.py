@@ -4,13 +4,13 @@ A Wall-Street-sized case with random but fixed (seeded) geometry: 10 snapshots x
 receivers x 10 satellites (about 70 % available) x 4 HAPS, population 100. Prints
 receiver-snapshot FIMs per second of
 
-* the fast kernel (``hapsmodel.peb.population_peb``), median over repeats after warm-up;
+* the fast kernel (``hapsmodel.gnss.peb.population_peb``), median over repeats after warm-up;
 * the plain reference (``population_reference``: einsum FIMs, condition check, inverse);
 * bare ``np.linalg.inv`` of prebuilt 4x4 FIMs (the least a numpy user would do),
 
 and the ratios, all measured in this run. It then times the once-per-problem satellite-term
 precompute with three GNSS clocks (GPS + Galileo + BeiDou, 10 satellites each, on the same
-snapshots and receivers: ``hapsmodel.snapshots.reduced_terms``) against the single-clock
+snapshots and receivers: ``hapsmodel.scenario.snapshots.reduced_terms``) against the single-clock
 ``fim_terms`` of the same 30 satellites, and the kernel on the reduced terms (the same kernel:
 the clocks are eliminated before it). Run from the repository root:
 ``python -m benchmarks.bench_peb``.
@@ -25,8 +25,8 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from hapsmodel import peb
-from hapsmodel.snapshots import reduced_terms
+from hapsmodel.gnss import peb
+from hapsmodel.scenario.snapshots import reduced_terms
 
 N_SNAPSHOTS, N_RECEIVERS, N_SATS, N_HAPS, N_POP = 10, 932, 10, 4, 100
 

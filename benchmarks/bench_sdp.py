@@ -22,10 +22,10 @@ import numpy as np
 
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem
-from hapsmodel.build import build_scenario
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.spec import load_spec
 from hapsmodel.solvers.sdp import Sdp, SdpOptions
 from hapsmodel.solvers.search import HapsSearchProblem
-from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
 GOAL_S = 60.0

@@ -30,13 +30,13 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # this process and the workers it starts,
 
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem
-from hapsmodel.build import build_scenario
 from hapsmodel.executor import make_executor
-from hapsmodel.objective import ReceiverSet
-from hapsmodel.objective_data import ObjectiveData
-from hapsmodel.peb import SatelliteFim
-from hapsmodel.receiver_shards import ReceiverShards
-from hapsmodel.spec import load_spec
+from hapsmodel.gnss.peb import SatelliteFim
+from hapsmodel.model.objective.data import ObjectiveData
+from hapsmodel.model.objective.kernel import ReceiverSet
+from hapsmodel.model.objective.receiver_shards import ReceiverShards
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
 

@@ -24,9 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from benchmarks._shared_data import shared_data
-from hapsmodel import geodesy, receivers, visibility
-from hapsmodel.cities import City, load_geojson, load_structure_geojson
-from hapsmodel.scenario import CityMeshData
+from hapsmodel.gnss import geodesy
+from hapsmodel.scenario import receivers, visibility
+from hapsmodel.scenario.cities import City, load_geojson, load_structure_geojson
+from hapsmodel.scenario.scenario import CityMeshData
 
 NYC = "nyc-lower-manhattan-buildings/manhattan-skyline-smoke.geojson"
 SHIBUYA = "tokyo-shibuya-plateau"

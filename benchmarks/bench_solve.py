@@ -35,13 +35,13 @@ from numpy.typing import NDArray
 
 from benchmarks._shared_data import shared_data
 from hapsmodel import PlacementProblem
-from hapsmodel.build import build_scenario
-from hapsmodel.result import Result
+from hapsmodel.results.result import Result
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.spec import load_spec
 from hapsmodel.solvers.base import Solver
 from hapsmodel.solvers.registry import available_solvers
 from hapsmodel.solvers.run import DEFAULT_SOLVERS, run
 from hapsmodel.solvers.search import HapsSearchProblem
-from hapsmodel.spec import load_spec
 
 SPEC = Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml"
 _PARTS = ("selection_s", "variation_s")

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hapsmodel import geodesy, orbits, peb, ranging
+from hapsmodel.gnss import geodesy, orbits, peb, ranging
 
 WALL_STREET_LLA = (40.7063, -74.0093, 10.0)
 OUT = Path(__file__).resolve().parent / "img"

@@ -8,7 +8,7 @@ the shared first population (:mod:`~hapsmodel.solvers.population`), sorting and 
 the genetic template (:mod:`~hapsmodel.solvers.genetic`), the solvers, and the run loop.
 """
 
-from hapsmodel.result import Checkpoint
+from hapsmodel.results.result import Checkpoint
 from hapsmodel.solvers import (  # noqa: F401 - registers solvers
     asdnsga2,
     baselines_platypus,

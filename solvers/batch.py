@@ -2,10 +2,10 @@
 
 A :class:`RunJob` names one run: the solver, its options (the seed among them), the scenario
 it runs on (an index into the batch's scenarios) and the problem's
-:class:`~hapsmodel.problem_settings.ProblemSettings` (every setting; None fields take the
+:class:`~hapsmodel.model.problem_settings.ProblemSettings` (every setting; None fields take the
 scenario's). :func:`run_batch` checks every job before any work starts,
 scatters each scenario to the executor's workers once, runs each job as one task - the worker
-builds the :class:`~hapsmodel.problem.PlacementProblem` from its scenario and the settings and
+builds the :class:`~hapsmodel.model.problem.PlacementProblem` from its scenario and the settings and
 calls :func:`hapsmodel.solvers.run.run` with that one solver - and returns the results in job
 order. A job's result is the one ``run`` gives in this process for the same problem and
 options, bit for bit, whatever the backend and the worker count (tested).
@@ -39,10 +39,10 @@ from typing import Any
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, InProcess
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.problem_settings import ProblemSettings
-from hapsmodel.result import Result
-from hapsmodel.scenario import Scenario
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.model.problem_settings import ProblemSettings
+from hapsmodel.results.result import Result
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.run import run, solver_options
 from hapsmodel.solvers.warm_start import check_warm_start, warm_start_options
 

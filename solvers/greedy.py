@@ -3,11 +3,11 @@ the average PEB most.
 
 Starting from the satellites alone, every step evaluates the exact objective of the problem
 - the average PEB over the ROI receivers and worst snapshots - after adding each candidate of
-the conical grid of :class:`hapsmodel.grid.CandidateGrid` (by default the method's 0.1 deg
+the conical grid of :class:`hapsmodel.model.grid.CandidateGrid` (by default the method's 0.1 deg
 azimuth x 0.1 deg elevation from the mask to 89.9 deg x 1 km altitude steps over the band,
 14.4 M candidates), keeps the best (the lowest grid index among equal values) and goes on up
 to the problem's largest HAPS count. Candidates are evaluated by rank-one updates of each
-receiver-snapshot's inverse FIM (:mod:`hapsmodel.rank_one`), in chunks of the grid.
+receiver-snapshot's inverse FIM (:mod:`hapsmodel.model.objective.rank_one`), in chunks of the grid.
 
 Precision (``precision="mixed"``, the default): each chunk is screened with float32 updates
 (relative error of a mean about 1e-7), then every allowed candidate whose screened value is
@@ -33,10 +33,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
-from hapsmodel.objective import ReceiverSet
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.rank_one import CurrentFim, candidate_means
+from hapsmodel.model.grid import DEFAULT_CHUNK_SIZE, CandidateGrid
+from hapsmodel.model.objective.kernel import ReceiverSet
+from hapsmodel.model.objective.rank_one import CurrentFim, candidate_means
+from hapsmodel.model.problem import PlacementProblem
 from hapsmodel.solvers.base import Solver, SolverOptions
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import placement_of

@@ -54,7 +54,11 @@ def annd_matrix_kernel(X: NDArray, counts: NDArray) -> NDArray:
         for j in range(i + 1, P):
             a = X[i, : counts[i]]
             b = X[j, : counts[j]]
-            d = greedy_match_kernel(a, b, m) if counts[i] <= counts[j] else greedy_match_kernel(b, a, m)
+            d = (
+                greedy_match_kernel(a, b, m)
+                if counts[i] <= counts[j]
+                else greedy_match_kernel(b, a, m)
+            )
             D[i, j] = d
             D[j, i] = d
     return D

@@ -5,7 +5,7 @@ for file names and tables) and the :class:`~hapsmodel.solvers.batch.RunJob` that
 one, checking everything before any run: solver names (registered and installed), problem
 settings, options, seeds and thresholds.
 
-Every :class:`~hapsmodel.problem_settings.ProblemSettings` field can be an axis
+Every :class:`~hapsmodel.model.problem_settings.ProblemSettings` field can be an axis
 (:data:`SETTING_AXES`: the error preset, the objective, the HAPS clock, the availability rule,
 the snapshots, tau and the count bounds): the matrix runs the product of the values given for
 each, and a cell names the value of every axis given (its file name and its table columns).
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.problem_settings import ProblemSettings
-from hapsmodel.scenario import Scenario
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.model.problem_settings import ProblemSettings
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.batch import RunJob
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import solver_options
@@ -156,7 +156,7 @@ def plan_matrix(
         only for a deterministic one (``seed_matters`` False, e.g. greedy).
     settings : mapping of str -> sequence, optional
         The values of each swept problem setting (:data:`SETTING_AXES`; values as
-        :class:`~hapsmodel.problem_settings.ProblemSettings` takes them: preset names,
+        :class:`~hapsmodel.model.problem_settings.ProblemSettings` takes them: preset names,
         ObjectiveSpec, ...); a setting not given takes the scenario's or the method's value.
     dths : sequence of float
         Crossover-assignment thresholds in [0, 1]; empty: each solver's default.

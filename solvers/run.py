@@ -1,7 +1,7 @@
 """Running solvers: the one run loop, its history, callbacks, checkpoints and resume.
 
 :func:`run` runs one or more registered solvers on one problem in fair-comparison mode and
-returns one :class:`~hapsmodel.result.Result` per solver; :func:`solve` is the one-solver
+returns one :class:`~hapsmodel.results.result.Result` per solver; :func:`solve` is the one-solver
 case. Steps are interleaved round-robin - step 1 of every solver, then step 2, ... - so a
 checkpoint holds every solver at the same step, and each solver's ``runtime_s`` counts only
 its own work.
@@ -45,7 +45,7 @@ import numpy as np
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
-from hapsmodel.result import Checkpoint, FinalPopulation, Result
+from hapsmodel.results.result import Checkpoint, FinalPopulation, Result
 from hapsmodel.solvers.base import (
     RunHooks,
     Solver,

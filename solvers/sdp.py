@@ -1,7 +1,7 @@
 """The convex SDP relaxation as a solver: relaxed A-optimal designs rounded to configurations.
 
 For every count N of the problem (one step each, smallest first) the relaxation of
-:mod:`hapsmodel.relaxation` is solved on a coarse conical grid (by default 15 deg azimuth x
+:mod:`hapsmodel.model.relaxation` is solved on a coarse conical grid (by default 15 deg azimuth x
 10 deg elevation x 4 km altitude: 384 candidates on the default band) with the ROI reduced to
 ``receivers`` skyline-clustered representatives and at most ``snapshots`` snapshots. Its
 weights are rounded to N grid positions:
@@ -33,9 +33,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.grid import CandidateGrid
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.relaxation import (
+from hapsmodel.model.grid import CandidateGrid
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.model.relaxation import (
     CONIC_SOLVERS,
     DesignData,
     RelaxedDesign,

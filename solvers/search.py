@@ -5,7 +5,7 @@ Representation
 Every individual is a *variable-length list of blocks*: a count ``n`` in ``[n_min, n_max]``
 and ``n`` blocks of ``block_dim`` real variables inside the box ``[block_lower,
 block_upper]``, stored NaN-padded as ``X (P, n_max, block_dim)`` with ``counts (P,)``. For HAPS
-placement a block is one HAPS in the search chart ``(x, y, w)`` of :mod:`hapsmodel.chart`
+placement a block is one HAPS in the search chart ``(x, y, w)`` of :mod:`hapsmodel.model.chart`
 (:class:`HapsSearchProblem`); a plain fixed-length continuous problem (ZDT, DTLZ, ...) is the
 special case ``n_min = n_max = 1`` with one block holding all its variables
 (:class:`ContinuousProblem`), so the same solvers and operators run on both.
@@ -26,10 +26,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.first_order import first_order_projection
-from hapsmodel.problem import Elite, PlacementProblem, Population
-from hapsmodel.projection import ipopt_projection, repair_tally
-from hapsmodel.result import Result
+from hapsmodel.model.problem import Elite, PlacementProblem, Population
+from hapsmodel.model.repair.first_order import first_order_projection
+from hapsmodel.model.repair.projection import ipopt_projection, repair_tally
+from hapsmodel.results.result import Result
 
 _ELITES_REMEMBERED = 16  # elite GDOPs kept (a few per solver of a side-by-side run)
 
@@ -145,7 +145,7 @@ class ContinuousProblem(SearchProblem):
 
 @dataclass
 class HapsSearchProblem(SearchProblem):
-    """A :class:`~hapsmodel.problem.PlacementProblem` seen by the solvers.
+    """A :class:`~hapsmodel.model.problem.PlacementProblem` seen by the solvers.
 
     Blocks are HAPS in the problem's search chart; objectives are (average PEB, count); the
     violation is the problem's total constraint amount. Repair clips every HAPS into the
@@ -182,7 +182,7 @@ class HapsSearchProblem(SearchProblem):
 
     def sample_blocks(self, rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray:
         """HAPS uniform over the feasible cone by area in the sky and uniform in altitude
-        (:meth:`hapsmodel.chart.Chart.sample`), not a box clipped to the disk, which would
+        (:meth:`hapsmodel.model.chart.Chart.sample`), not a box clipped to the disk, which would
         put about a fifth of them on the cone's boundary."""
         return self.problem.chart.sample(rng.random((*shape, self.block_dim)))
 
@@ -208,13 +208,13 @@ class HapsSearchProblem(SearchProblem):
         All configurations are checked at once (:meth:`ConstraintSet.is_feasible`); those
         that satisfy every constraint once clipped are returned as clipped, bit for bit.
         The others: batched first-order steps per HAPS count
-        (:func:`~hapsmodel.first_order.first_order_projection`), kept when the result - as
-        clipped chart blocks, decoded again - satisfies every constraint; else IPOPT
+        (:func:`~hapsmodel.model.repair.first_order.first_order_projection`), kept when the result -
+        as clipped chart blocks, decoded again - satisfies every constraint; else IPOPT
         warm-started from the first-order result (when it settled), kept on the same
         condition; else the projection of :meth:`PlacementProblem.project` (IPOPT from the
         configuration itself, as before). So a configuration comes back feasible whenever
         ``project`` makes it so, and what stays violated is left to constrained domination.
-        The paths taken are counted in :func:`~hapsmodel.projection.repair_tally`.
+        The paths taken are counted in :func:`~hapsmodel.model.repair.projection.repair_tally`.
         """
         out = np.array(X, float)
         active = self._active(X, counts)

@@ -9,8 +9,8 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.compiled_constraint import FEASIBILITY_TOL
-from hapsmodel.constraints import ConstraintSet
+from hapsmodel.model.constraints.compiled import FEASIBILITY_TOL
+from hapsmodel.model.constraints.constraint_set import ConstraintSet
 
 __all__ = ["allowed", "default_partitions"]
 

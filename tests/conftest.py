@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from hapsmodel.scenario import Scenario
+from hapsmodel.scenario.scenario import Scenario
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"

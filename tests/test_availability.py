@@ -52,7 +52,7 @@ def test_the_rule_is_checked_and_recorded(demo, tmp_path) -> None:
     result = hm.solve(prob, "asdnsga2", generations=1, pop_size=8)
     path = tmp_path / "r.h5"
     result.save(path, prob, "scenarios/demo.h5")
-    from hapsmodel.result import read_results
+    from hapsmodel.results.result import read_results
 
     run = read_results(path)
     assert run.settings.haps_availability == "receiver"

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-from hapsmodel import build, visibility
 from hapsmodel.cli import main
+from hapsmodel.scenario import build, visibility
 
 REPO = Path(__file__).resolve().parents[1]
 SYNTH = "--synthetic calgary_like --center 51.047,-114.066 --city-extent-m 300 --grid-spacing-m 20"

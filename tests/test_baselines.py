@@ -20,8 +20,8 @@ from test_result_file import assert_same_result
 
 import hapsmodel as hm
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.result import read_checkpoint, write_results
-from hapsmodel.scenario import Scenario
+from hapsmodel.results.result import read_checkpoint, write_results
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.baselines import FixedLengthEncoding, merge_front
 from hapsmodel.solvers.population import PopulationOptions, initial_population
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info

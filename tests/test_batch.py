@@ -13,7 +13,7 @@ import pytest
 import hapsmodel as hm
 from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import make_executor
-from hapsmodel.problem_settings import ProblemSettings
+from hapsmodel.model.problem_settings import ProblemSettings
 from hapsmodel.solvers.batch import JobFailure, RunJob, run_batch
 from hapsmodel.solvers.run import run
 

@@ -19,13 +19,14 @@ import numpy as np
 import pyproj
 import pytest
 
-from hapsmodel import build, geodesy, peb, receivers, visibility
-from hapsmodel.cities import load_geojson
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.scenario_schema import DATASETS
-from hapsmodel.ranging import preset
-from hapsmodel.scenario import Scenario
-from hapsmodel.spec import BuildSpec, load_spec
+from hapsmodel.gnss import geodesy, peb
+from hapsmodel.gnss.ranging import preset
+from hapsmodel.scenario import build, receivers, visibility
+from hapsmodel.scenario.cities import load_geojson
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.spec import BuildSpec, load_spec
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_SPEC = REPO / "scenarios" / "demo.toml"

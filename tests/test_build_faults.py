@@ -27,8 +27,8 @@ import numpy as np
 import pytest
 from test_build import assert_close
 
-from hapsmodel import build
 from hapsmodel.cli import main
+from hapsmodel.scenario import build
 
 CHUNK = 50
 ARGS = (

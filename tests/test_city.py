@@ -17,8 +17,11 @@ import trimesh
 from numpy.typing import NDArray
 from shapely.geometry import LineString, Polygon, box, shape
 
-from hapsmodel import build
-from hapsmodel.cities import (
+from hapsmodel.cli import main
+from hapsmodel.exceptions import DataFileError, InvalidInputError
+from hapsmodel.gnss.geodesy import ecef_to_enu, lla_to_ecef
+from hapsmodel.scenario import build
+from hapsmodel.scenario.cities import (
     CITY_FILE_FIELD,
     SYNTHETIC_PRESETS,
     City,
@@ -32,12 +35,9 @@ from hapsmodel.cities import (
     synthetic_city,
     synthetic_preset,
 )
-from hapsmodel.cities.registry import register_city_loader
-from hapsmodel.cli import main
-from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.geodesy import ecef_to_enu, lla_to_ecef
-from hapsmodel.scenario import Scenario
-from hapsmodel.spec import BuildSpec, load_spec
+from hapsmodel.scenario.cities.registry import register_city_loader
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.spec import BuildSpec, load_spec
 
 NYC = "nyc-lower-manhattan-buildings/manhattan-skyline-smoke.geojson"
 SHIBUYA = "tokyo-shibuya-plateau/shibuya_buildings.geojson"

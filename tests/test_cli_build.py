@@ -11,7 +11,7 @@ import pytest
 
 from hapsmodel.cli import main
 from hapsmodel.cli.build import build as build_command
-from hapsmodel.spec import _OPTIONS
+from hapsmodel.scenario.spec import _OPTIONS
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_H5 = REPO / "scenarios" / "demo.h5"

@@ -20,11 +20,11 @@ import pytest
 from _toy_solver import subprocess_env
 
 from hapsmodel.cli import main
-from hapsmodel.comparison import CellOutcome, comparison_summary
-from hapsmodel.day import day_comparison
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Result, read_results
-from hapsmodel.scenario import Scenario
+from hapsmodel.model.day import day_comparison
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.comparison import CellOutcome, comparison_summary
+from hapsmodel.results.result import Result, read_results
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers import available_solvers, solver_info
 from hapsmodel.solvers.matrix import plan_matrix
 from hapsmodel.solvers.run import run

@@ -6,18 +6,18 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy as g
-from hapsmodel.compiled_constraint import FEASIBILITY_TOL, compile_constraint
-from hapsmodel.constraints import (
+from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.gnss import geodesy as g
+from hapsmodel.model.constraints.compiled import FEASIBILITY_TOL, compile_constraint
+from hapsmodel.model.constraints.constraint_set import (
     ConstraintSet,
     azimuth_keep_out,
     max_slant_range_m,
     min_separation_deg,
     min_separation_m,
 )
-from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.region import Region
-from hapsmodel.region_constraints import builtin_constraints
+from hapsmodel.model.constraints.region import builtin_constraints
+from hapsmodel.model.region import Region
 
 WALL_STREET = (40.7066, -74.0105, 10.0)
 REGION = Region(WALL_STREET)
@@ -339,7 +339,8 @@ def test_factory_arguments_are_checked() -> None:
 
 
 def test_set_needs_a_region() -> None:
-    with pytest.raises(InvalidInputError, match=r"ConstraintSet needs a hapsmodel\.region\.Region"):
+    with pytest.raises(InvalidInputError, match=r"ConstraintSet needs a "
+                                                r"hapsmodel\.model\.region\.Region"):
         ConstraintSet(WALL_STREET)  # type: ignore[arg-type]
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from hapsmodel.cli import main
-from hapsmodel.scenario import Scenario
+from hapsmodel.scenario.scenario import Scenario
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 

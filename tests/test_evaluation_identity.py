@@ -3,7 +3,7 @@
 Constraint amounts against the CasADi evaluation of every constraint (``Function.map`` on
 ``casadi.DM``, as the path did before), the numba replay of SX instruction lists against
 CasADi on regions and inputs of every kind, and chart decoding against
-:func:`hapsmodel.geodesy.point_at_azimuth_elevation`.
+:func:`hapsmodel.gnss.geodesy.point_at_azimuth_elevation`.
 """
 
 from __future__ import annotations
@@ -12,21 +12,21 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy
-from hapsmodel.chart import Chart, clip
-from hapsmodel.compiled_constraint import FEASIBILITY_TOL
-from hapsmodel.constraints import (
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.chart import Chart, clip
+from hapsmodel.model.constraints.compiled import FEASIBILITY_TOL
+from hapsmodel.model.constraints.constraint_set import (
     ConstraintSet,
     azimuth_keep_out,
     max_slant_range_m,
     min_separation_m,
 )
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.region import Region
-from hapsmodel.region_constraints import builtin_constraints
-from hapsmodel.scenario import Scenario
+from hapsmodel.model.constraints.region import builtin_constraints
+from hapsmodel.model.constraints.sx_replay import SxReplay, replay_point
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.model.region import Region
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.search import HapsSearchProblem
-from hapsmodel.sx_replay import SxReplay, replay_point
 
 REGIONS = [
     Region((40.7075, -74.0113, 10.0)),

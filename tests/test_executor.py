@@ -29,11 +29,13 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from hapsmodel import build, executor, geodesy
+from hapsmodel import executor
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor, make_executor
-from hapsmodel.scenario import Scenario
+from hapsmodel.gnss import geodesy
+from hapsmodel.scenario import build
+from hapsmodel.scenario.scenario import Scenario
 
 BACKENDS = {
     "inprocess": {},

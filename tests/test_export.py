@@ -28,8 +28,8 @@ from matplotlib.colors import to_hex
 from hapsmodel import PlacementProblem, Scenario
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.ranging import ErrorPreset
-from hapsmodel.result import Result
+from hapsmodel.gnss.ranging import ErrorPreset
+from hapsmodel.results.result import Result
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 KML = "{http://www.opengis.net/kml/2.2}"
@@ -534,6 +534,6 @@ def test_to_dataframe_without_pandas_names_the_extra(
     def no_pandas(name: str) -> None:
         raise ImportError(name)
 
-    monkeypatch.setattr("hapsmodel.result_table.importlib.import_module", no_pandas)
+    monkeypatch.setattr("hapsmodel.results.table.importlib.import_module", no_pandas)
     with pytest.raises(InvalidInputError, match=r"hapsmodel\[dataframe\]"):
         Result.load(work / "run.h5", SOLVER).to_dataframe()

@@ -12,10 +12,10 @@ import pytest
 from matplotlib.figure import Figure
 
 from hapsmodel import figures
-from hapsmodel.day import day_statistics
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.figures.sky import overlaps
-from hapsmodel.problem import PlacementProblem
+from hapsmodel.model.day import day_statistics
+from hapsmodel.model.problem import PlacementProblem
 from hapsmodel.reporting.html import report_html
 
 FIGURES_DIR = Path(__file__).resolve().parents[1] / "hapsmodel" / "figures"

@@ -7,8 +7,8 @@ import numpy as np
 import pyproj
 import pytest
 
-from hapsmodel import geodesy as g
 from hapsmodel.exceptions import GeometryError, InvalidInputError
+from hapsmodel.gnss import geodesy as g
 
 TO_ECEF = pyproj.Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
 TO_LLA = pyproj.Transformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)

@@ -15,10 +15,10 @@ import pytest
 
 import hapsmodel as hm
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.grid import CandidateGrid
-from hapsmodel.objective import population_objective
-from hapsmodel.peb import SatelliteFim
-from hapsmodel.rank_one import CurrentFim, candidate_means
+from hapsmodel.gnss.peb import SatelliteFim
+from hapsmodel.model.grid import CandidateGrid
+from hapsmodel.model.objective.kernel import population_objective
+from hapsmodel.model.objective.rank_one import CurrentFim, candidate_means
 from hapsmodel.solvers import ContinuousProblem, greedy
 from hapsmodel.solvers.registry import make_options
 from hapsmodel.solvers.run import run
@@ -41,7 +41,9 @@ def test_candidate_values_equal_brute_force_evaluation(demo) -> None:
     _, positions = _grid(prob)
     chosen = np.empty((0, 3))
     for _ in range(3):
-        current = CurrentFim.with_haps(prob.objective_data.satellites.terms, prob.receivers, chosen, *_weights(prob))
+        current = CurrentFim.with_haps(
+            prob.objective_data.satellites.terms, prob.receivers, chosen, *_weights(prob)
+        )
         values = candidate_means(current, prob.receivers, positions, *_weights(prob))
         brute = prob.avg_peb([np.vstack([chosen, p[None]]) for p in positions])
         assert np.isfinite(brute).all()

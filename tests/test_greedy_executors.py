@@ -11,7 +11,7 @@ import pytest
 
 import hapsmodel as hm
 from hapsmodel.executor import make_executor
-from hapsmodel.grid import CandidateGrid
+from hapsmodel.model.grid import CandidateGrid
 from hapsmodel.solvers.run import run
 
 OPTIONS = {"az_step_deg": 10.0, "el_step_deg": 5.0, "alt_step_m": 1000.0, "chunk_size": 300}

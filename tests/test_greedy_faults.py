@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_solve_faults import _kill_at, _leftovers, _same_run, _solve
 
-from hapsmodel.result import read_results
+from hapsmodel.results.result import read_results
 
 RUN = ["--solver", "greedy", "--grid-az-deg", "2", "--grid-el-deg", "2", "--grid-alt-km", "1"]
 RUN += ["--grid-chunk", "2000", "--n-max", "5", "--checkpoint-every-s", "0"]

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import hapsmodel as hm
-from hapsmodel.build import build_scenario
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.spec import load_spec
 from hapsmodel.solvers.run import run
-from hapsmodel.spec import load_spec
 
 REPO = Path(__file__).resolve().parents[1]
 META = ["asdnsga2", "nsga3", "mopso"]

@@ -1,4 +1,4 @@
-"""Tests of the curvature-aware conical candidate grid (hapsmodel.grid)."""
+"""Tests of the curvature-aware conical candidate grid (hapsmodel.model.grid)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,11 @@ import threading
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy
-from hapsmodel.constraints import ConstraintSet
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.grid import CandidateGrid, GridChunk
-from hapsmodel.region import Region
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.constraints.constraint_set import ConstraintSet
+from hapsmodel.model.grid import CandidateGrid, GridChunk
+from hapsmodel.model.region import Region
 
 WALL_STREET_LLA = (40.7066, -74.0105, 8.4)
 N_DEFAULT = 14_400_000
@@ -211,7 +211,7 @@ def test_position_keeps_the_shape_of_the_indices(default_grid: CandidateGrid) ->
 
 
 def test_position_lies_on_its_ray_at_its_altitude_by_pyproj(default_grid: CandidateGrid) -> None:
-    """Independent of hapsmodel.geodesy: the ENU rotation written out here and pyproj's
+    """Independent of hapsmodel.gnss.geodesy: the ENU rotation written out here and pyproj's
     ellipsoidal height."""
     pyproj = pytest.importorskip("pyproj")
     indices = np.random.default_rng(7).integers(0, N_DEFAULT, 20_000)

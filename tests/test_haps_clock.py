@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import hapsmodel as hm
-from hapsmodel import peb
 from hapsmodel.cli import main
-from hapsmodel.result import read_results
-from hapsmodel.snapshots import reduced_terms
+from hapsmodel.gnss import peb
+from hapsmodel.results.result import read_results
+from hapsmodel.scenario.snapshots import reduced_terms
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 

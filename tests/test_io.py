@@ -18,9 +18,9 @@ import pytest
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files import hdf5, scenario_schema
 from hapsmodel.files import scenario_file as scenario_io
-from hapsmodel.geodesy import lla_to_ecef
-from hapsmodel.ranging import preset
-from hapsmodel.scenario import CityMeshData, Scenario, Settings
+from hapsmodel.gnss.geodesy import lla_to_ecef
+from hapsmodel.gnss.ranging import preset
+from hapsmodel.scenario.scenario import CityMeshData, Scenario, Settings
 
 N, E, S, K = 50, 97, 24, 10
 ARRAY_FIELDS = (

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import hapsmodel as hm
-from hapsmodel.scenario import Scenario
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.search import HapsSearchProblem
 
@@ -29,7 +29,7 @@ _VALUES = """
 import sys
 import numpy as np
 import hapsmodel as hm
-from hapsmodel.scenario import Scenario
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.search import HapsSearchProblem
 

@@ -295,8 +295,8 @@ def test_counts_stay_in_bounds_with_consistent_padding() -> None:
 
 @pytest.fixture(scope="module")
 def demo_problem():
-    from hapsmodel.problem import PlacementProblem
-    from hapsmodel.scenario import Scenario
+    from hapsmodel.model.problem import PlacementProblem
+    from hapsmodel.scenario.scenario import Scenario
 
     return PlacementProblem(Scenario.load(DEMO_H5))
 
@@ -323,8 +323,8 @@ def test_every_particle_is_feasible_on_the_demo(demo_problem) -> None:
 
 
 def test_feasible_after_ipopt_repair_with_a_separation_constraint(demo_problem) -> None:
-    from hapsmodel.constraints import min_separation_m
-    from hapsmodel.problem import PlacementProblem
+    from hapsmodel.model.constraints.constraint_set import min_separation_m
+    from hapsmodel.model.problem import PlacementProblem
 
     prob = PlacementProblem(demo_problem.scenario, n_min=2, n_max=4)
     prob.subject_to_pairs(min_separation_m(30e3))

@@ -12,23 +12,23 @@ import h5py
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy, orbits, peb
-from hapsmodel.build import _of_systems
-from hapsmodel.constellations import WALKER_CONSTELLATIONS, nominal_positions
 from hapsmodel.exceptions import DataFileError, ErrorModelError, InvalidInputError
-from hapsmodel.gnss_systems import SYSTEMS, reference_system, system_of_name
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.ranging import (
+from hapsmodel.gnss import geodesy, orbits, peb
+from hapsmodel.gnss.constellations import WALKER_CONSTELLATIONS, nominal_positions
+from hapsmodel.gnss.ranging import (
     ErrorPreset,
     GaussianError,
     GaussianMixtureError,
     SystemErrors,
     preset,
 )
-from hapsmodel.scenario import Scenario
-from hapsmodel.snapshots import reduced_terms, satellite_fim, satellite_only_peb_per_epoch
-from hapsmodel.spec import BuildSpec, load_spec
-from hapsmodel.summaries import format_scenario_summary, scenario_summary
+from hapsmodel.gnss.systems import SYSTEMS, reference_system, system_of_name
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.summaries import format_scenario_summary, scenario_summary
+from hapsmodel.scenario.build import _of_systems
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.snapshots import reduced_terms, satellite_fim, satellite_only_peb_per_epoch
+from hapsmodel.scenario.spec import BuildSpec, load_spec
 
 START = "2025-11-21T00:00Z"
 WALL_STREET = (40.7063, -74.0093, 10.0)
@@ -385,7 +385,7 @@ TINY = BuildSpec(
 
 
 def test_build_with_nominal_galileo_and_glonass() -> None:
-    from hapsmodel.build import build_scenario
+    from hapsmodel.scenario.build import build_scenario
 
     gps = build_scenario(TINY)
     assert gps.metadata["orbit_source"] == "nominal 24-slot GPS (SPS PS)"
@@ -399,11 +399,13 @@ def test_build_with_nominal_galileo_and_glonass() -> None:
     assert np.array_equal(multi.sat_ecef_m[:, :24], gps.sat_ecef_m)
     assert np.all(multi.sat_only_peb_m < gps.sat_only_peb_m)  # 72 satellites beat 24
     prob = PlacementProblem(multi)
-    assert np.array_equal(satellite_only_peb_per_epoch(prob.day_data.satellites), multi.sat_only_peb_m)
+    assert np.array_equal(
+        satellite_only_peb_per_epoch(prob.day_data.satellites), multi.sat_only_peb_m
+    )
 
 
 def test_build_from_a_mixed_tle_file(shared_data: Path, tmp_path: Path) -> None:
-    from hapsmodel.build import build_scenario
+    from hapsmodel.scenario.build import build_scenario
 
     lines = (shared_data / "gps-orbits" / "gps-ops_2025-11-21.txt").read_text().splitlines()
     names = [line.strip() for line in lines[::3]]

@@ -7,10 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy
-from hapsmodel.objective import ReceiverSet, population_objective, population_objective_reference
-from hapsmodel.scenario import Scenario
-from hapsmodel.snapshots import satellite_fim
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.objective.kernel import (
+    ReceiverSet,
+    population_objective,
+    population_objective_reference,
+)
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.snapshots import satellite_fim
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 
@@ -52,8 +56,8 @@ def test_objective_equals_reference_on_the_demo() -> None:
 
 
 def test_objective_equals_reference_on_wall_street(shared_data: Path, tmp_path: Path) -> None:
-    from hapsmodel.build import build_scenario
-    from hapsmodel.spec import load_spec
+    from hapsmodel.scenario.build import build_scenario
+    from hapsmodel.scenario.spec import load_spec
 
     scn = build_scenario(
         load_spec(Path(__file__).resolve().parents[1] / "scenarios" / "wallstreet.toml")
@@ -90,8 +94,8 @@ def test_azimuth_bin_edges_are_decided_exactly() -> None:
 
 
 def test_gdop_mode_equals_the_gdop_reference() -> None:
-    from hapsmodel.peb import gdop_reference
-    from hapsmodel.sources import source_geometry
+    from hapsmodel.gnss.peb import gdop_reference
+    from hapsmodel.scenario.sources import source_geometry
 
     scn = Scenario.load(DEMO_H5)
     rx = scn.receivers_ecef_m[scn.roi][:15]
@@ -113,7 +117,7 @@ def test_gdop_mode_equals_the_gdop_reference() -> None:
 def test_table_azimuth_bins_equal_atan2_bins() -> None:
     import numba
 
-    from hapsmodel.objective import _BIN_BASE, _BIN_EDGE, azimuth_bin_of
+    from hapsmodel.model.objective.kernel import _BIN_BASE, _BIN_EDGE, azimuth_bin_of
 
     @numba.njit
     def bins(east: np.ndarray, north: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ import pytest
 import hapsmodel as hm
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.result import read_results
+from hapsmodel.results.result import read_results
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 TINY = ["--solver", "asdnsga2", "--generations", "2", "--pop-size", "12", "--n-max", "3"]

@@ -14,8 +14,9 @@ import numba
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy
-from hapsmodel.objective import (
+from hapsmodel.gnss import geodesy
+from hapsmodel.gnss.peb import SatelliteFim, snapshot_mean
+from hapsmodel.model.objective.kernel import (
     _BIN_BASE,
     _BIN_EDGE,
     _TABLE_CELLS,
@@ -23,10 +24,9 @@ from hapsmodel.objective import (
     population_objective,
     population_objective_reference,
 )
-from hapsmodel.peb import SatelliteFim, snapshot_mean
-from hapsmodel.problem import PlacementProblem, Population
-from hapsmodel.scenario import Scenario
-from hapsmodel.snapshots import satellite_fim
+from hapsmodel.model.problem import PlacementProblem, Population
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.snapshots import satellite_fim
 
 _FASTMATH = {"nsz", "arcp", "contract"}  # the objective kernel's flags (no reassoc)
 
@@ -145,7 +145,10 @@ def test_objective_is_bit_identical_to_the_fused_loop(demo_problem: PlacementPro
     rx, haps_psi = prob.receivers, (psi.haps_los, psi.haps_nlos)
     for seed in range(2):
         pop = _population(prob, 40, seed)
-        for sat, weights, gdop in ((prob.objective_data.satellites, haps_psi, False), (prob.gdop_data.satellites, (1, 1), True)):
+        for sat, weights, gdop in (
+            (prob.objective_data.satellites, haps_psi, False),
+            (prob.gdop_data.satellites, (1, 1), True),
+        ):
             new_mean, new_each = _new(sat, rx, pop, weights, gdop=gdop)
             ref_mean, ref_each = _fused(sat, rx, pop, weights, gdop=gdop)
             np.testing.assert_array_equal(new_mean, ref_mean)
@@ -161,7 +164,9 @@ def test_objective_is_bit_identical_to_the_fused_loop(demo_problem: PlacementPro
 
 def ref_mean_peb(prob: PlacementProblem, pop: Population) -> np.ndarray:
     psi = prob.errors.information_weights()
-    return _fused(prob.objective_data.satellites, prob.receivers, pop, (psi.haps_los, psi.haps_nlos))[0]
+    return _fused(
+        prob.objective_data.satellites, prob.receivers, pop, (psi.haps_los, psi.haps_nlos)
+    )[0]
 
 
 def _numpy_geometry(prob: PlacementProblem, pop: Population) -> tuple[np.ndarray, np.ndarray]:

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import hapsmodel
-from hapsmodel.constraints import min_separation_m
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.model.constraints.constraint_set import min_separation_m
 from hapsmodel.solvers.matching import annd, annd_matrix, decision_crowding
 from hapsmodel.solvers.operators import (
     mutate_count,

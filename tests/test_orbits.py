@@ -1,4 +1,5 @@
-"""Orbits: epoch grids, TLE parsing (``hapsmodel.tle``), SGP4 positions (vs raw sgp4), GPS slots.
+"""Orbits: epoch grids, TLE parsing (``hapsmodel.gnss.tle``), SGP4 positions (vs raw sgp4), GPS
+slots.
 
 The Earth rotation used to check the module is an independent IAU-82 GMST (Vallado,
 *Fundamentals of Astrodynamics and Applications*, eq. 3-47) evaluated with UT1 = UTC;
@@ -15,9 +16,9 @@ import numpy as np
 import pytest
 from sgp4.api import Satrec
 
-from hapsmodel import orbits, tle
 from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.geodesy import azimuth_elevation, ecef_to_lla, lla_to_ecef
+from hapsmodel.gnss import orbits, tle
+from hapsmodel.gnss.geodesy import azimuth_elevation, ecef_to_lla, lla_to_ecef
 
 START = "2025-11-21T00:00Z"
 START_UNIX_S = 1763683200.0  # 2025-11-21T00:00:00Z

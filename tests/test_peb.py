@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hapsmodel import peb
 from hapsmodel.exceptions import InvalidInputError
+from hapsmodel.gnss import peb
 
 
 def _enu_unit(az_deg: np.ndarray, el_deg: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ import pytest
 from _problems import zdt1
 
 from hapsmodel.cli import main
-from hapsmodel.result import read_results
+from hapsmodel.results.result import read_results
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 

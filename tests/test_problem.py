@@ -13,8 +13,8 @@ import pytest
 import hapsmodel as hm
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.projection import project_builtin
-from hapsmodel.region import Region
+from hapsmodel.model.region import Region
+from hapsmodel.model.repair.projection import project_builtin
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_H5 = REPO / "scenarios" / "demo.h5"
@@ -46,8 +46,8 @@ def test_evaluate_equals_the_slow_reference_on_the_demo(demo: hm.Scenario) -> No
 
 
 def test_evaluate_equals_the_slow_reference_on_wall_street(shared_data: Path) -> None:
-    from hapsmodel.build import build_scenario
-    from hapsmodel.spec import load_spec
+    from hapsmodel.scenario.build import build_scenario
+    from hapsmodel.scenario.spec import load_spec
 
     scn = build_scenario(load_spec(REPO / "scenarios" / "wallstreet.toml"))
     prob = hm.PlacementProblem(scn, snapshots=[int(scn.worst_epochs[0])])
@@ -234,7 +234,7 @@ def test_evaluate_normalizes_azimuth_and_hints_at_kilometres(
 def test_a_problem_is_immutable_and_replace_makes_a_new_one(demo: hm.Scenario) -> None:
     prob = hm.PlacementProblem(demo, n_min=1, n_max=4)
     prob.subject_to(lambda p: p[2] <= ca.DM(1e9), name="anything")
-    with pytest.raises(AttributeError, match="immutable.*replace"):
+    with pytest.raises(AttributeError, match=r"immutable.*replace"):
         prob.threshold_m = 20.0  # type: ignore[misc]
     with pytest.raises(AttributeError, match="immutable"):
         prob.settings = hm.ProblemSettings()  # type: ignore[misc]

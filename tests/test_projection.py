@@ -6,12 +6,16 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from hapsmodel import geodesy as g
-from hapsmodel.chart import Chart
-from hapsmodel.constraints import ConstraintSet, max_slant_range_m, min_separation_m
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.projection import project_builtin, project_configuration
-from hapsmodel.region import Region
+from hapsmodel.gnss import geodesy as g
+from hapsmodel.model.chart import Chart
+from hapsmodel.model.constraints.constraint_set import (
+    ConstraintSet,
+    max_slant_range_m,
+    min_separation_m,
+)
+from hapsmodel.model.region import Region
+from hapsmodel.model.repair.projection import project_builtin, project_configuration
 
 WALL_STREET = (40.7066, -74.0105, 10.0)
 SYDNEY = (-33.8688, 151.2093, 45.0)

@@ -1,4 +1,4 @@
-"""Tests of hapsmodel.ranging: error densities, Fisher information and presets."""
+"""Tests of hapsmodel.gnss.ranging: error densities, Fisher information and presets."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hapsmodel.exceptions import ErrorModelError, InvalidInputError
-from hapsmodel.ranging import (
+from hapsmodel.gnss.ranging import (
     PRESET_NAMES,
     ErrorPreset,
     GaussianError,

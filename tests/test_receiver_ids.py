@@ -10,9 +10,9 @@ import pytest
 
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.scenario_schema import generated_receiver_ids
-from hapsmodel.receivers import load_sites_csv
-from hapsmodel.scenario import Scenario
-from hapsmodel.summaries import format_scenario_summary, scenario_summary
+from hapsmodel.results.summaries import format_scenario_summary, scenario_summary
+from hapsmodel.scenario.receivers import load_sites_csv
+from hapsmodel.scenario.scenario import Scenario
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 

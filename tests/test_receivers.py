@@ -10,10 +10,10 @@ import shapely
 from scipy.spatial import cKDTree
 from shapely.geometry import Polygon, box
 
-from hapsmodel.cities import City, load_geojson, load_osm, synthetic_city
 from hapsmodel.exceptions import DataFileError, GeometryError, InvalidInputError
-from hapsmodel.geodesy import WGS84_A_M
-from hapsmodel.receivers import (
+from hapsmodel.gnss.geodesy import WGS84_A_M
+from hapsmodel.scenario.cities import City, load_geojson, load_osm, synthetic_city
+from hapsmodel.scenario.receivers import (
     enu_to_lla,
     grid_receivers,
     lla_to_enu,

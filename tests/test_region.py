@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from hapsmodel import geodesy
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.region import Region
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.region import Region
 
 WALL_STREET = (40.7066, -74.0105, 10.0)
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import hapsmodel as hm
-from hapsmodel import geodesy
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.first_order import first_order_projection
-from hapsmodel.projection import REPAIR_PATHS, project_configuration, repair_tally
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.repair.first_order import first_order_projection
+from hapsmodel.model.repair.projection import REPAIR_PATHS, project_configuration, repair_tally
 from hapsmodel.solvers import search
 from hapsmodel.solvers.search import HapsSearchProblem
 
@@ -183,7 +183,7 @@ def test_constrained_solve_is_deterministic_and_every_final_member_feasible(demo
 
 
 def test_nudged_moves_only_coincident_haps_as_the_pairwise_rule_does():
-    from hapsmodel.first_order import nudged
+    from hapsmodel.model.repair.first_order import nudged
 
     def reference(start_m: np.ndarray) -> np.ndarray:  # HAPS i moves once per close j < i
         start_m = start_m.copy()

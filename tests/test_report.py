@@ -25,7 +25,7 @@ from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.atomic import atomic_write_bytes
 from hapsmodel.reporting.figure_set import FIGURE_FILES
 from hapsmodel.reporting.inputs import load_inputs
-from hapsmodel.result import read_results
+from hapsmodel.results.result import read_results
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 HISTORY_FIGURES = ("convergence.png", "elite_history.png", "runtime.png")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hapsmodel.result import Result
+from hapsmodel.results.result import Result
 
 
 def _result(counts: list[int], peb_m: list[float], cv: list[float]) -> Result:

@@ -1,5 +1,5 @@
 """result.h5: one Result type written and read back, its layout, the checkpoint state codec,
-and the reader's checks (:mod:`hapsmodel.result`, :mod:`hapsmodel.files.result_file`).
+and the reader's checks (:mod:`hapsmodel.results.result`, :mod:`hapsmodel.files.result_file`).
 
 The runs are made by the test-only toy solvers of ``_toy_solver.py`` (demo scenario,
 population 8, a few generations).
@@ -22,7 +22,7 @@ from hapsmodel import PlacementProblem, Result, Scenario, read_results, run
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.result_file import RESULT_SCHEMA_VERSION, read_states
-from hapsmodel.result import write_results
+from hapsmodel.results.result import write_results
 from hapsmodel.solvers.search import HapsSearchProblem
 
 REPO = Path(__file__).resolve().parents[1]

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import hapsmodel as hm
-from hapsmodel import geodesy
-from hapsmodel.epoch_values import snapshot_means
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.peb import fim_reference
-from hapsmodel.sources import source_geometry
+from hapsmodel.gnss import geodesy
+from hapsmodel.gnss.peb import fim_reference
+from hapsmodel.model.objective.epoch_values import snapshot_means
+from hapsmodel.scenario.sources import source_geometry
 
 
 @pytest.fixture(scope="module")
@@ -166,4 +166,6 @@ def test_an_outage_objective_plans_two_haps_or_more_by_default(demo) -> None:
     outage = hm.ObjectiveSpec(outage="n-1-mean")
     assert hm.PlacementProblem(demo, objective=outage).count_bounds == (2, 8)
     assert hm.PlacementProblem(demo, n_min=1, n_max=3, objective=outage).count_bounds == (1, 3)
-    assert hm.PlacementProblem(demo, objective=hm.ObjectiveSpec(metric="vertical")).count_bounds == (1, 8)
+    assert hm.PlacementProblem(
+        demo, objective=hm.ObjectiveSpec(metric="vertical")
+    ).count_bounds == (1, 8)

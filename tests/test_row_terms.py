@@ -1,7 +1,7 @@
 """Rows assembled from per-constraint programs, and the SQP step of the batched projection.
 
-The rows, Jacobians and curvatures of :class:`hapsmodel.row_terms.RowTerms` against the one
-dense CasADi function of every row (``first_order._build_rows``); the compiled projection
+The rows, Jacobians and curvatures of :class:`hapsmodel.model.repair.row_terms.RowTerms` against the
+one dense CasADi function of every row (``first_order._build_rows``); the compiled projection
 against the CasADi-driven loop it replaces when a program cannot be replayed; the SQP step
 against a direct solve of its KKT system, also where the Lagrangian Hessian is indefinite.
 """
@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 import hapsmodel as hm
-from hapsmodel import first_order, geodesy, row_terms
-from hapsmodel.compiled_constraint import FEASIBILITY_TOL
-from hapsmodel.first_order import first_order_projection
-from hapsmodel.row_terms import RowTerms, evaluate_rows
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.constraints.compiled import FEASIBILITY_TOL
+from hapsmodel.model.repair import first_order, row_terms
+from hapsmodel.model.repair.first_order import first_order_projection
+from hapsmodel.model.repair.row_terms import RowTerms, evaluate_rows
 
 
 def _problem(demo: hm.Scenario) -> hm.PlacementProblem:

@@ -20,7 +20,7 @@ import hapsmodel as hm
 from hapsmodel import PlacementProblem, Scenario, run, solve
 from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.result import Checkpoint, read_checkpoint, read_results, write_results
+from hapsmodel.results.result import Checkpoint, read_checkpoint, read_results, write_results
 from hapsmodel.solvers import available_solvers
 from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.run import solver_options

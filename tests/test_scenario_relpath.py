@@ -9,7 +9,7 @@ import h5py
 import pytest
 
 from hapsmodel.cli import main
-from hapsmodel.result import read_results
+from hapsmodel.results.result import read_results
 
 DEMO = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 TINY = ["--solver", "asdnsga2", "--generations", "2", "--pop-size", "8", "--n-max", "2"]

@@ -11,7 +11,7 @@ import pytest
 
 import hapsmodel as hm
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.relaxation import DesignData, RelaxedDesign, mean_squared_peb, representatives
+from hapsmodel.model.relaxation import DesignData, RelaxedDesign, mean_squared_peb, representatives
 from hapsmodel.solvers import sdp
 from hapsmodel.solvers.run import run
 

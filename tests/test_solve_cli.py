@@ -27,7 +27,7 @@ from _toy_solver import TOY_NAME, TOY_SCAN_NAME, TOY_WIDE_NAME, registered, subp
 from hapsmodel import PlacementProblem, Scenario
 from hapsmodel.cli import main
 from hapsmodel.exceptions import DataFileError
-from hapsmodel.result import ResultFile, read_results, write_results
+from hapsmodel.results.result import ResultFile, read_results, write_results
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent

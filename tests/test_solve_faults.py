@@ -27,7 +27,7 @@ from _toy_solver import TOY_NAME, TOY_WIDE_NAME, subprocess_env
 from hapsmodel.exceptions import DataFileError
 from hapsmodel.files.hdf5 import atomic_write, remove_stale_temp_files
 from hapsmodel.files.lock import exclusive_lock, lock_path
-from hapsmodel.result import ResultFile, read_results
+from hapsmodel.results.result import ResultFile, read_results
 
 TESTS = Path(__file__).resolve().parent
 DEMO_H5 = TESTS.parent / "scenarios" / "demo.h5"

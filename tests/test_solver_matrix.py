@@ -26,14 +26,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hapsmodel.build import build_scenario
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Result
-from hapsmodel.scenario import Scenario
-from hapsmodel.settings import Settings
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.result import Result
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.settings import Settings
+from hapsmodel.scenario.spec import BuildSpec
 from hapsmodel.solvers import available_solvers
 from hapsmodel.solvers.run import run
-from hapsmodel.spec import BuildSpec
 
 TINY_OPTIONS = {
     "generations": 2,

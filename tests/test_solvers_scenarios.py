@@ -61,8 +61,8 @@ def test_solvers_on_the_demo() -> None:
 
 
 def test_solvers_on_wall_street(shared_data: Path) -> None:
-    from hapsmodel.build import build_scenario
-    from hapsmodel.spec import load_spec
+    from hapsmodel.scenario.build import build_scenario
+    from hapsmodel.scenario.spec import load_spec
 
     scn = build_scenario(load_spec(REPO / "scenarios" / "wallstreet.toml"))
     _check_solvers(hm.PlacementProblem(scn))
@@ -78,7 +78,7 @@ def test_a_different_seed_gives_a_different_run() -> None:
 
 
 def test_a_result_saves_and_reads_back(tmp_path: Path) -> None:
-    from hapsmodel.result import Result, read_results
+    from hapsmodel.results.result import Result, read_results
 
     demo_h5 = REPO / "scenarios" / "demo.h5"
     prob = hm.PlacementProblem(hm.Scenario.load(demo_h5))

@@ -53,7 +53,8 @@ def _imports(module: str, path: Path) -> set[str]:
     hints_only = {
         id(inner)
         for node in ast.walk(tree)
-        if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+        if isinstance(node, ast.If)
+        and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
         for inner in ast.walk(node)
     }
     for node in ast.walk(tree):
@@ -115,8 +116,10 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def test_the_walk_sees_the_package() -> None:
-    assert {"hapsmodel.problem", "hapsmodel.solvers.run", "hapsmodel.cli.solve"} <= set(MODULES)
-    assert "hapsmodel.problem" in GRAPH["hapsmodel.solvers.search"]
+    assert {"hapsmodel.model.problem", "hapsmodel.solvers.run", "hapsmodel.cli.solve"} <= set(
+        MODULES
+    )
+    assert "hapsmodel.model.problem" in GRAPH["hapsmodel.solvers.search"]
     assert "hapsmodel.solvers.run" in GRAPH["hapsmodel.cli.solve"]
 
 
@@ -130,7 +133,9 @@ def test_no_import_cycles() -> None:
 
 
 def test_the_top_of_the_package_holds_few_modules() -> None:
-    top = [p.stem for p in ROOTS["hapsmodel"].glob("*.py") if p.stem not in ("__init__", "__main__")]
+    top = [
+        p.stem for p in ROOTS["hapsmodel"].glob("*.py") if p.stem not in ("__init__", "__main__")
+    ]
     assert len(top) <= MAX_TOP_LEVEL_MODULES, sorted(top)
 
 
@@ -163,10 +168,13 @@ def private_reads(source: str) -> list[str]:
     out = []
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module not in (None, "__future__"):
-            out += [f"from {node.module} import {a.name}" for a in node.names
-                    if a.name.startswith("_") and not a.name.startswith("__")
-                    and node.module.startswith("hapsmodel")
-                    and not node.module.startswith(("hapsmodel._", "hapsmodel.solvers._"))]  # fmt: skip
+            ours = node.module.startswith("hapsmodel") and ".solvers._" not in node.module
+            out += [
+                f"from {node.module} import {a.name}"
+                for a in node.names
+                if ours and a.name.startswith("_") and not a.name.startswith("__")
+                and not node.module.startswith("hapsmodel._")
+            ]  # fmt: skip
         if not isinstance(node, ast.Attribute) or node.attr.startswith("__"):
             continue
         if not node.attr.startswith("_") or node.attr in own:
@@ -181,8 +189,11 @@ def private_reads(source: str) -> list[str]:
 
 
 def test_the_private_read_finder_finds_them() -> None:
-    source = "from hapsmodel.problem import _x\nclass A:\n    _own = 1\n\ndef f(p, a):\n    return p._sat, a._own\n"
-    assert private_reads(source) == ["from hapsmodel.problem import _x", "line 6: p._sat"]
+    source = (
+        "from hapsmodel.model.problem import _x\nclass A:\n    _own = 1\n\n"
+        "def f(p, a):\n    return p._sat, a._own\n"
+    )
+    assert private_reads(source) == ["from hapsmodel.model.problem import _x", "line 6: p._sat"]
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))

@@ -11,13 +11,13 @@ import pytest
 import shapely
 import trimesh
 
-from hapsmodel import geodesy
-from hapsmodel import visibility as v
-from hapsmodel.build import build_scenario
-from hapsmodel.cities import City, MeshEntry, load_mesh_file, synthetic_city
 from hapsmodel.cli import main
-from hapsmodel.snapshots import satellite_fim, satellite_only_peb_per_receiver
-from hapsmodel.spec import load_spec
+from hapsmodel.gnss import geodesy
+from hapsmodel.scenario import visibility as v
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.cities import City, MeshEntry, load_mesh_file, synthetic_city
+from hapsmodel.scenario.snapshots import satellite_fim, satellite_only_peb_per_receiver
+from hapsmodel.scenario.spec import load_spec
 
 GOLDEN = Path(__file__).parent / "data" / "masks_before_structures.npz"
 SHIBUYA = Path(__file__).resolve().parents[1] / "scenarios" / "shibuya.toml"

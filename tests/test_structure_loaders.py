@@ -21,7 +21,9 @@ import trimesh
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from hapsmodel.cities import (
+from hapsmodel.cli import main
+from hapsmodel.exceptions import DataFileError, HapsmodelError, InvalidInputError
+from hapsmodel.scenario.cities import (
     MeshEntry,
     Structures,
     load_geojson,
@@ -29,10 +31,8 @@ from hapsmodel.cities import (
     load_structure_geojson,
     load_structures,
 )
-from hapsmodel.cli import main
-from hapsmodel.exceptions import DataFileError, HapsmodelError, InvalidInputError
-from hapsmodel.scenario import Settings
-from hapsmodel.spec import BuildSpec, load_spec
+from hapsmodel.scenario.scenario import Settings
+from hapsmodel.scenario.spec import BuildSpec, load_spec
 
 pyproj = pytest.importorskip("pyproj")
 BUILD_CLI = importlib.import_module("hapsmodel.cli.build")  # the module, not the command
@@ -42,7 +42,7 @@ _TO_ECEF = pyproj.Transformer.from_crs("EPSG:4979", "EPSG:4978", always_xy=True)
 
 
 def _rotation(lat_deg: float, lon_deg: float) -> NDArray[np.float64]:
-    """ECEF -> ENU rotation, written here independently of hapsmodel.geodesy."""
+    """ECEF -> ENU rotation, written here independently of hapsmodel.gnss.geodesy."""
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     return np.array(
         [

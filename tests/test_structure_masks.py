@@ -11,11 +11,11 @@ import pytest
 import shapely
 import trimesh
 
-from hapsmodel import visibility as v
-from hapsmodel.cities import City, synthetic_city
-from hapsmodel.cities.structures import Structures
-from hapsmodel.scenario import Scenario
-from hapsmodel.silhouette import structure_skyline_rad
+from hapsmodel.scenario import visibility as v
+from hapsmodel.scenario.cities import City, synthetic_city
+from hapsmodel.scenario.cities.structures import Structures
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.silhouette import structure_skyline_rad
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 ORIGIN = (40.7, -74.0, 0.0)

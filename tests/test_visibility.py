@@ -7,15 +7,16 @@ import pytest
 import shapely
 import trimesh
 
-from hapsmodel import visibility as v
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.scenario import CityMeshData
+from hapsmodel.scenario import visibility as v
+from hapsmodel.scenario.scenario import CityMeshData
 
 FLOOR_M = -1.0
 
 
 def _mesh(polygons: list[shapely.Polygon], tops_m: list[float]) -> CityMeshData:
-    """Prisms from FLOOR_M up to each top, built directly with trimesh (not hapsmodel.cities)."""
+    """Prisms from FLOOR_M up to each top, built directly with trimesh (not
+    hapsmodel.scenario.cities)."""
     parts, owner = [], []
     for b, (poly, top) in enumerate(zip(polygons, tops_m, strict=True)):
         prism = trimesh.creation.extrude_polygon(poly, top - FLOOR_M)

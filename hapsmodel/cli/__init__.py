@@ -1,7 +1,7 @@
 """The ``hapsmodel`` command line: one module per command, this one the group and the entry.
 
 Commands are thin: they parse options, call the library and print its summaries
-(:mod:`hapsmodel.summaries`); the library never imports this package.
+(:mod:`hapsmodel.results.summaries`); the library never imports this package.
 
 Every :class:`~hapsmodel.exceptions.HapsmodelError` raised by a command becomes one line on
 stderr and exit code 2, never a traceback.

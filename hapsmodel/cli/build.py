@@ -9,8 +9,6 @@ from typing import Any
 import click
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from hapsmodel.build import build_scenario
-from hapsmodel.cities import MeshEntry, city_loaders
 from hapsmodel.cli.common import (
     check_not_input,
     check_output,
@@ -22,10 +20,12 @@ from hapsmodel.cli.common import (
 from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.lock import exclusive_lock
-from hapsmodel.gnss_systems import SYSTEMS, check_systems
-from hapsmodel.scenario import Scenario
-from hapsmodel.spec import BuildSpec, load_spec
-from hapsmodel.summaries import format_scenario_summary, scenario_summary
+from hapsmodel.gnss.systems import SYSTEMS, check_systems
+from hapsmodel.results.summaries import format_scenario_summary, scenario_summary
+from hapsmodel.scenario.build import build_scenario
+from hapsmodel.scenario.cities import MeshEntry, city_loaders
+from hapsmodel.scenario.scenario import Scenario
+from hapsmodel.scenario.spec import BuildSpec, load_spec
 
 __all__ = ["build"]
 

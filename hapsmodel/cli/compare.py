@@ -5,9 +5,9 @@ flag may be repeated, and the matrix runs the product of the values) is one solv
 (:func:`hapsmodel.solvers.matrix.plan_matrix`), run through the batch runner
 (:func:`hapsmodel.solvers.batch.run_batch`) on the executor of ``--workers`` /
 ``--scheduler``. This process writes each cell's result file as the cell arrives
-(:func:`hapsmodel.result.write_results`, atomic), skips cells whose file is already complete,
-reports a failed cell and goes on, and at the end writes ``summary.csv`` and ``summary.md``
-(:mod:`hapsmodel.comparison`, :mod:`hapsmodel.comparison_report`).
+(:func:`hapsmodel.results.result.write_results`, atomic), skips cells whose file is already
+complete, reports a failed cell and goes on, and at the end writes ``summary.csv`` and
+``summary.md`` (:mod:`hapsmodel.results.comparison`, :mod:`hapsmodel.results.comparison_report`).
 """
 
 from __future__ import annotations
@@ -32,20 +32,20 @@ from hapsmodel.cli.common import (
 )
 from hapsmodel.cli.dry_run import NOTHING_RUN, cells_text, problem_text
 from hapsmodel.cli.problem_options import setting_value
-from hapsmodel.comparison import (
+from hapsmodel.exceptions import HapsmodelError, InvalidInputError
+from hapsmodel.executor import Executor
+from hapsmodel.files.hdf5 import file_sha256
+from hapsmodel.files.lock import exclusive_locks
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.comparison import (
     CellOutcome,
     check_hypervolume_available,
     comparison_summary,
     finished_cell,
 )
-from hapsmodel.comparison_report import format_summary_markdown, write_summary
-from hapsmodel.exceptions import HapsmodelError, InvalidInputError
-from hapsmodel.executor import Executor
-from hapsmodel.files.hdf5 import file_sha256
-from hapsmodel.files.lock import exclusive_locks
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Result, write_results
-from hapsmodel.scenario import Scenario
+from hapsmodel.results.comparison_report import format_summary_markdown, write_summary
+from hapsmodel.results.result import Result, write_results
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers import DEFAULT_SOLVERS, available_solvers
 from hapsmodel.solvers.batch import JobFailure, RunJob, run_batch
 from hapsmodel.solvers.matrix import SETTING_AXES, Cell, plan_matrix

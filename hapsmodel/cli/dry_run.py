@@ -11,7 +11,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import fields
 from typing import Any
 
-from hapsmodel.problem import PlacementProblem
+from hapsmodel.model.problem import PlacementProblem
 from hapsmodel.solvers.base import SolverOptions
 
 __all__ = ["NOTHING_RUN", "budget_text", "cells_text", "problem_text"]

@@ -9,10 +9,10 @@ import click
 
 from hapsmodel.cli.common import echo_summary
 from hapsmodel.cli.problem_options import settings_given
-from hapsmodel.problem_settings import ProblemSettings
-from hapsmodel.robust_objective import Drift
-from hapsmodel.scenario import Scenario
-from hapsmodel.summaries import evaluation_report, format_evaluation
+from hapsmodel.model.objective.robust import Drift
+from hapsmodel.model.problem_settings import ProblemSettings
+from hapsmodel.results.summaries import evaluation_report, format_evaluation
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["evaluate"]
 

@@ -17,9 +17,9 @@ from hapsmodel.exports import (
     format_for,
     write_export,
 )
-from hapsmodel.result import read_results
-from hapsmodel.scenario import Scenario
-from hapsmodel.scenario_match import check_scenario_sha, find_scenario
+from hapsmodel.results.result import read_results
+from hapsmodel.results.scenario_match import check_scenario_sha, find_scenario
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["export"]
 

@@ -11,14 +11,14 @@ from hapsmodel.exceptions import DataFileError
 from hapsmodel.files.hdf5 import read_kind
 from hapsmodel.files.result_file import RESULT_KIND
 from hapsmodel.files.scenario_file import SCENARIO_KIND
-from hapsmodel.result import read_results
-from hapsmodel.scenario import Scenario
-from hapsmodel.summaries import (
+from hapsmodel.results.result import read_results
+from hapsmodel.results.summaries import (
     format_result_summary,
     format_scenario_summary,
     result_summary,
     scenario_summary,
 )
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["info"]
 

@@ -1,9 +1,9 @@
 """The problem-setting flags of ``solve``, ``evaluate`` and ``compare``, as ProblemSettings fields.
 
-Every command that builds a :class:`~hapsmodel.problem.PlacementProblem` takes the same flags
+Every command that builds a :class:`~hapsmodel.model.problem.PlacementProblem` takes the same flags
 (``--n-min``, ``--n-max``, ``--errors``, ``--threshold-m``, ``--haps-availability``,
 ``--haps-clock``, ``--snapshots``, ``--objective``); :func:`settings_given` turns the ones
-given into :class:`~hapsmodel.problem_settings.ProblemSettings` fields, so a command never
+given into :class:`~hapsmodel.model.problem_settings.ProblemSettings` fields, so a command never
 spells the settings out one by one.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from hapsmodel.problem_settings import ProblemSettings
-from hapsmodel.robust_objective import ObjectiveSpec
+from hapsmodel.model.objective.robust import ObjectiveSpec
+from hapsmodel.model.problem_settings import ProblemSettings
 
 __all__ = ["SETTING_FLAGS", "flag_of", "setting_value", "settings_conflicts", "settings_given"]
 

@@ -2,7 +2,7 @@
 
 The library's run loop (:func:`hapsmodel.solvers.run`) does the work; this command turns its
 callbacks into a progress bar per solver, result-file checkpoints
-(:func:`hapsmodel.result.write_results`) and a Ctrl-C handler that finishes the current
+(:func:`hapsmodel.results.result.write_results`) and a Ctrl-C handler that finishes the current
 round, saves, and says how to continue.
 """
 
@@ -35,13 +35,17 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.lock import exclusive_locks
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import ResultFile, read_results, write_results
-from hapsmodel.scenario import Scenario
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.result import ResultFile, read_results, write_results
+from hapsmodel.results.summaries import (
+    elite_robustness_lines,
+    format_result_summary,
+    result_summary,
+)
+from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers import DEFAULT_SOLVERS, Checkpoint, available_solvers, run
 from hapsmodel.solvers.run import check_resumable, solver_options
 from hapsmodel.solvers.warm_start import check_warm_start, warm_start_options
-from hapsmodel.summaries import elite_robustness_lines, format_result_summary, result_summary
 from hapsmodel.validation import whole_number
 
 __all__ = ["solve"]

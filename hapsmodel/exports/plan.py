@@ -1,10 +1,10 @@
 """What an export shows: chosen configurations of one solver's result with their HAPS in
 geodetic coordinates, and the PEB of every ROI receiver with and without them.
 
-:func:`build_plan` gathers it from a :class:`~hapsmodel.result.ResultFile` and the scenario
-the run was made for (:mod:`hapsmodel.scenario_match` finds it and compares its SHA-256 with
+:func:`build_plan` gathers it from a :class:`~hapsmodel.results.result.ResultFile` and the scenario
+the run was made for (:mod:`hapsmodel.results.scenario_match` finds it and compares its SHA-256 with
 the recorded one). The per-receiver PEB is the problem's own
-(:meth:`~hapsmodel.problem.PlacementProblem.avg_peb` with ``per_receiver=True``) over the
+(:meth:`~hapsmodel.model.problem.PlacementProblem.avg_peb` with ``per_receiver=True``) over the
 recorded snapshots, averaged over the snapshots for each ROI receiver; the satellite-only PEB
 is the same with no HAPS.
 """
@@ -19,10 +19,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.geodesy import ecef_to_lla
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Configuration, Result, ResultFile
-from hapsmodel.scenario import Scenario
+from hapsmodel.gnss.geodesy import ecef_to_lla
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.result import Configuration, Result, ResultFile
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = [
     "ExportPlan",
@@ -157,7 +157,7 @@ def build_plan(
     run : ResultFile
     scenario : Scenario
         The scenario the run was made for (check it with
-        :func:`hapsmodel.scenario_match.check_scenario_sha`).
+        :func:`hapsmodel.results.scenario_match.check_scenario_sha`).
     solver : str, optional
         Default the file's first solver.
     counts, all_counts

@@ -3,9 +3,10 @@
 Every figure is a function returning a :class:`matplotlib.figure.Figure` built without
 ``pyplot`` (no display, no global state), so it can be shown in a notebook, saved with
 ``fig.savefig`` or turned into PNG bytes by :func:`png_bytes`. Inputs are hapsmodel's own
-objects (:class:`~hapsmodel.scenario.Scenario`, :class:`~hapsmodel.problem.PlacementProblem`,
-histories of :class:`~hapsmodel.result.Result`, entries of
-:func:`~hapsmodel.comparison.comparison_summary`) or plain arrays. ``hapsmodel report``
+objects (:class:`~hapsmodel.scenario.scenario.Scenario`,
+:class:`~hapsmodel.model.problem.PlacementProblem`, histories of
+:class:`~hapsmodel.results.result.Result`, entries of
+:func:`~hapsmodel.results.comparison.comparison_summary`) or plain arrays. ``hapsmodel report``
 (:mod:`hapsmodel.reporting`) makes them all at once.
 """
 

@@ -2,7 +2,7 @@
 solver, with the satellites alone and tau) and the day reductions against the satellites
 alone per count.
 
-Both take one scenario-and-preset entry of :func:`hapsmodel.comparison.comparison_summary`
+Both take one scenario-and-preset entry of :func:`hapsmodel.results.comparison.comparison_summary`
 (``summary["scenarios"][i]``): medians over seeds, min..max as error bars.
 """
 

@@ -3,7 +3,7 @@ them): the convergence of the best average PEB per count, the elite per generati
 cumulative run time.
 
 Each takes a mapping of solver label -> history (the list of dicts of
-:attr:`hapsmodel.result.Result.history`); pass only solvers with generations (greedy and the
+:attr:`hapsmodel.results.result.Result.history`); pass only solvers with generations (greedy and the
 SDP relaxation have steps of another kind).
 """
 

@@ -11,10 +11,10 @@ from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
-from hapsmodel import geodesy
 from hapsmodel.figures.common import new_figure
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.scenario import Scenario
+from hapsmodel.gnss import geodesy
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["city_map", "peb_maps", "receiver_peb_m"]
 

@@ -9,10 +9,10 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
-from hapsmodel import geodesy
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.figures.common import colour, new_figure, no_data, polar_sky
-from hapsmodel.scenario import Scenario
+from hapsmodel.gnss import geodesy
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = [
     "OVERLAP_DEG",

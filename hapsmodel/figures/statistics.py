@@ -9,9 +9,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from hapsmodel.day import day_statistics
 from hapsmodel.figures.common import colour, new_figure
-from hapsmodel.problem import PlacementProblem
+from hapsmodel.model.day import day_statistics
+from hapsmodel.model.problem import PlacementProblem
 
 __all__ = ["day_curves", "peb_cdf"]
 

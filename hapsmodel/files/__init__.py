@@ -8,6 +8,7 @@
   :mod:`hapsmodel.files.statecodec` - the result file with its generation history and
   checkpoints.
 
-These modules know the layouts only; the domain types (:class:`~hapsmodel.scenario.Scenario`,
-:class:`~hapsmodel.result.Result`) build themselves from the fields they return.
+These modules know the layouts only; the domain types
+(:class:`~hapsmodel.scenario.scenario.Scenario`, :class:`~hapsmodel.results.result.Result`) build
+themselves from the fields they return.
 """

@@ -9,9 +9,9 @@ centre and as ECEF), the elite picked by the decision rule, the step history
 (:mod:`hapsmodel.files.statecodec`) from which a run continues bit-identically.
 
 This module knows the layout only: :func:`write_result_file` takes result objects by their
-attributes (:class:`hapsmodel.result.Result`) and :func:`read_result_file` returns plain
-fields from which :mod:`hapsmodel.result` builds them again. Files are written atomically and
-read through :func:`hapsmodel.files.hdf5.open_file`, so a damaged, foreign or outdated file
+attributes (:class:`hapsmodel.results.result.Result`) and :func:`read_result_file` returns plain
+fields from which :mod:`hapsmodel.results.result` builds them again. Files are written atomically
+and read through :func:`hapsmodel.files.hdf5.open_file`, so a damaged, foreign or outdated file
 fails with one :class:`~hapsmodel.exceptions.DataFileError`. No pickles are used and no stored
 string is ever evaluated. The layout is specified in ``docs/file-formats.md``.
 """
@@ -206,7 +206,7 @@ def read_result_file(path: str | Path) -> dict[str, Any]:
         ``checkpoint_every``, ``scenario_file``, ``scenario_sha256``, ``scenario_relpath``
         (``""`` when not recorded), ``problem``, ``versions``, ``hapsmodel_version``,
         ``written_utc``), ``results``: per solver a dict
-        of the fields of a :class:`~hapsmodel.result.Result` (``elite`` as a dict of the
+        of the fields of a :class:`~hapsmodel.results.result.Result` (``elite`` as a dict of the
         stored elite attributes, or None), and ``has_state``: per solver whether a
         checkpoint state is stored.
 

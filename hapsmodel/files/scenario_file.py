@@ -7,7 +7,7 @@ rules (:func:`~hapsmodel.files.scenario_schema.check_content`), and
 damaged, foreign or outdated file fails with one :class:`~hapsmodel.exceptions.DataFileError`
 naming the file, the problem and the fix instead of failing later in the solvers. The writer
 reports a bad field as :class:`~hapsmodel.exceptions.InvalidInputError`. This module knows the
-layout, not the :class:`~hapsmodel.scenario.Scenario` type, which builds itself from the
+layout, not the :class:`~hapsmodel.scenario.scenario.Scenario` type, which builds itself from the
 fields. The layout is specified in ``docs/file-formats.md``. Files of older schema versions are
 still read: version 1 stored no receiver ids (its receivers get generated ids), versions 1 and 2
 no structures (their cities have none).
@@ -51,7 +51,7 @@ from hapsmodel.files.scenario_schema import (
     settings_from,
     upgraded,
 )
-from hapsmodel.ranging import ErrorPreset, InformationWeights
+from hapsmodel.gnss.ranging import ErrorPreset, InformationWeights
 
 __all__ = [
     "READABLE_SCENARIO_SCHEMA_VERSIONS",
@@ -94,7 +94,8 @@ _GZIP: dict[str, Any] = {
 
 
 def write_scenario(scenario: Any, path: str | Path) -> None:
-    """Write a :class:`~hapsmodel.scenario.Scenario` to ``path`` (schema version 3), atomically.
+    """Write a :class:`~hapsmodel.scenario.scenario.Scenario` to ``path`` (schema version 3),
+    atomically.
 
     The content is checked first with the reader's rules, so nothing is written (and an
     existing file is kept) when a check fails. Skyline elevations are stored as float32
@@ -230,15 +231,16 @@ def _system_psi(errors: ErrorPreset) -> dict[str, float]:
 
 
 def read_scenario_fields(path: str | Path) -> dict[str, Any]:
-    """Read and validate a scenario file; the fields of a :class:`~hapsmodel.scenario.Scenario`.
+    """Read and validate a scenario file; the fields of a
+    :class:`~hapsmodel.scenario.scenario.Scenario`.
 
     Returns
     -------
     dict
         The Scenario's fields: read-only float64 arrays (int64 indices, bool ROI),
         ``sat_names`` a tuple of str, ``errors`` rebuilt by :meth:`ErrorPreset.from_dict`,
-        ``settings`` a :class:`~hapsmodel.settings.Settings`, ``metadata`` a dict, and
-        ``city`` a dict of the fields of :class:`~hapsmodel.scenario.CityMeshData`.
+        ``settings`` a :class:`~hapsmodel.scenario.settings.Settings`, ``metadata`` a dict, and
+        ``city`` a dict of the fields of :class:`~hapsmodel.scenario.scenario.CityMeshData`.
 
     Raises
     ------

@@ -18,9 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hapsmodel.files.hdf5 import FormatError, decoded
-from hapsmodel.gnss_systems import SYSTEMS
-from hapsmodel.ranging import ErrorPreset
-from hapsmodel.settings import Settings
+from hapsmodel.gnss.ranging import ErrorPreset
+from hapsmodel.gnss.systems import SYSTEMS
+from hapsmodel.scenario.settings import Settings
 
 __all__ = [
     "DATASETS",

@@ -133,7 +133,7 @@ def make_figures(
     """Every figure the data allows, and the skipped ones with their reasons.
 
     ``summary`` is the report's scenario entry of
-    :func:`~hapsmodel.comparison.comparison_summary`.
+    :func:`~hapsmodel.results.comparison.comparison_summary`.
     """
     made, skipped = [], []
     for file, title, caption, reason, maker in _specs(data, chosen, summary):

@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hapsmodel.comparison import CellOutcome
 from hapsmodel.exceptions import DataFileError, InvalidInputError
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import ResultFile, read_results
-from hapsmodel.scenario import Scenario
-from hapsmodel.scenario_match import check_scenario_sha, find_scenario
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.comparison import CellOutcome
+from hapsmodel.results.result import ResultFile, read_results
+from hapsmodel.results.scenario_match import check_scenario_sha, find_scenario
+from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["ReportInputs", "load_inputs", "result_paths"]
 

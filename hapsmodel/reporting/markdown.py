@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from hapsmodel.comparison_report import format_summary_markdown
 from hapsmodel.reporting.figure_set import ReportFigure, Skipped
 from hapsmodel.reporting.inputs import ReportInputs
+from hapsmodel.results.comparison_report import format_summary_markdown
 
 __all__ = ["report_markdown"]
 

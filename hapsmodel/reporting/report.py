@@ -2,7 +2,7 @@
 result files and comparison folders, written into one output folder.
 
 :func:`make_report` reads the inputs (:mod:`hapsmodel.reporting.inputs`), summarizes them as
-a comparison (:func:`hapsmodel.comparison.comparison_summary`: best PEB per count, day
+a comparison (:func:`hapsmodel.results.comparison.comparison_summary`: best PEB per count, day
 statistics, hypervolume, run time), makes every figure the data allows
 (:mod:`hapsmodel.reporting.figure_set`) and writes each file atomically.
 """
@@ -15,7 +15,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from hapsmodel.comparison import comparison_summary
 from hapsmodel.exceptions import DataFileError
 from hapsmodel.figures.common import png_bytes
 from hapsmodel.files.atomic import atomic_write_bytes, atomic_write_text
@@ -24,6 +23,7 @@ from hapsmodel.reporting.html import report_html
 from hapsmodel.reporting.inputs import load_inputs
 from hapsmodel.reporting.markdown import report_markdown
 from hapsmodel.reporting.selection import select
+from hapsmodel.results.comparison import comparison_summary
 
 __all__ = ["ReportOutcome", "make_report", "prepare_folder"]
 

@@ -7,12 +7,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hapsmodel.comparison import CellOutcome
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.figures.fronts import solver_label
 from hapsmodel.figures.history import History
-from hapsmodel.problem import PlacementProblem
-from hapsmodel.result import Configuration, Result
+from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.comparison import CellOutcome
+from hapsmodel.results.result import Configuration, Result
 
 __all__ = ["Selection", "select"]
 
