@@ -4,7 +4,7 @@ The metaheuristics (modified ASDNSGA-II, NSGA-III, MOPSO) live here one module e
 a registry by name (:mod:`hapsmodel.solvers.registry`); :func:`solve` and :func:`run` run
 them (:mod:`hapsmodel.solvers.run`). The layers, bottom up: search problems
 (:mod:`~hapsmodel.solvers.search`), the solver contract (:mod:`~hapsmodel.solvers.base`),
-the shared first population (:mod:`~hapsmodel.solvers.population`), sorting and operators,
+the shared first population (:mod:`~hapsmodel.solvers.first_population`), sorting and operators,
 the genetic template (:mod:`~hapsmodel.solvers.genetic`), the solvers, and the run loop.
 """
 

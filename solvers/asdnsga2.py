@@ -20,8 +20,8 @@ does the following.
    (``d_dec > d_dec_th`` and ``d_obj > d_obj_th``): exploitation around good, isolated
    points. Every other pair uses BLX-alpha, which explores the box spanned by the parents.
    Whether a pair recombines at all, and which counts and blocks of the children mutate,
-   come from the run's shared trigger sequences (:func:`~hapsmodel.solvers.population.
-   crossover_triggers`, :func:`~hapsmodel.solvers.population.mutation_triggers`, both for
+   come from the run's shared trigger sequences (:func:`~hapsmodel.solvers.first_population.
+   crossover_triggers`, :func:`~hapsmodel.solvers.first_population.mutation_triggers`, both for
    generation ``g + 1`` when producing it from generation ``g``; mutation column 0 is the
    count, column ``1 + j`` block ``j``) so that every solver of a fair comparison sees the
    same ones. Children are repaired into the feasible

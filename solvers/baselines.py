@@ -47,7 +47,7 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.population import PopulationOptions, initial_population
+from hapsmodel.solvers.first_population import PopulationOptions, initial_population
 from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import fast_non_dominated_sort, unique_mask
 

@@ -5,7 +5,7 @@ Each solver builds the library's algorithm on a :class:`platypus.Problem` of ``n
 (the encoding's box) with one inequality constraint (the total violation, ``<= 0``), seeds it
 with the run's shared first population through :class:`platypus.InjectedPopulation` and makes
 one library ``step()`` per generation (the first one, the library's initialization, evaluates
-the first population). What each uses of :class:`~hapsmodel.solvers.population.
+the first population). What each uses of :class:`~hapsmodel.solvers.first_population.
 PopulationOptions` (``pop_size`` is always the population or swarm size, and ``generations``
 the number of steps after the first):
 

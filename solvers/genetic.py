@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions, real_number
 from hapsmodel.solvers.crowding import front_measures
-from hapsmodel.solvers.population import (
+from hapsmodel.solvers.first_population import (
     TriggeredOptions,
     crossover_triggers,
     initial_population,

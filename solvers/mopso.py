@@ -37,8 +37,8 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
    and the social term only when the particle has a leader. Each velocity component is
    clamped to ``v_max_fraction`` times the box width of its variable, then ``x <- x + v``.
 3. **Mutation.** The run's shared triggers
-   (:func:`~hapsmodel.solvers.population.mutation_triggers` for generation ``g + 1`` after ``g``
-   completed ones, ``n_max + 1`` columns: column 0 the count, column ``1 + j`` block ``j``;
+   (:func:`~hapsmodel.solvers.first_population.mutation_triggers` for generation ``g + 1``
+   after ``g`` completed ones, ``n_max + 1`` columns: column 0 the count, column ``1 + j`` block ``j``;
    as the genetic solvers, but one trigger per particle instead of per pair), in the order of
    :func:`~hapsmodel.solvers.operators.variation`: a triggered count is mutated by
    :func:`~hapsmodel.solvers.operators.mutate_count` (dropped blocks take their velocity rows
@@ -95,13 +95,13 @@ from numpy.typing import NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.operators import mutate_count, polynomial_mutation
-from hapsmodel.solvers.population import (
+from hapsmodel.solvers.first_population import (
     TriggeredOptions,
     initial_population,
     mutation_triggers,
     pairwise_memory_bytes,
 )
+from hapsmodel.solvers.operators import mutate_count, polynomial_mutation
 from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.sorting import crowding_distance, fast_non_dominated_sort

@@ -9,7 +9,7 @@ its own work.
 Fair comparison
 ---------------
 Every population-based solver starts from the same shared first population
-(:func:`~hapsmodel.solvers.population.initial_population` of the seed, seeded with the warm
+(:func:`~hapsmodel.solvers.first_population.initial_population` of the seed, seeded with the warm
 start if one is given) and draws the same trigger sequences, so the solvers of a run must
 share seed, population size, generations and evaluation budget wherever they take them
 (:data:`FAIR_OPTIONS`).
@@ -54,7 +54,7 @@ from hapsmodel.solvers.base import (
     real_number,
     whole_number,
 )
-from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.registry import make_options, solver_info
 from hapsmodel.solvers.search import SearchProblem, as_search_problem
 from hapsmodel.solvers.warm_start import check_warm_start

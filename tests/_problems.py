@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.registry import solver_info
 from hapsmodel.solvers.search import ContinuousProblem, SearchProblem
 

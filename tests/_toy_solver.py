@@ -30,7 +30,11 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.solvers import registry
 from hapsmodel.solvers.base import Solver, SolverOptions
-from hapsmodel.solvers.population import PopulationOptions, initial_population, mutation_triggers
+from hapsmodel.solvers.first_population import (
+    PopulationOptions,
+    initial_population,
+    mutation_triggers,
+)
 from hapsmodel.solvers.registry import register
 
 __all__ = [

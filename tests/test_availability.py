@@ -8,7 +8,7 @@ import pytest
 
 import hapsmodel as hm
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.search import HapsSearchProblem
 
 

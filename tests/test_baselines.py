@@ -23,7 +23,7 @@ from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.results.result import read_checkpoint, write_results
 from hapsmodel.scenario.scenario import Scenario
 from hapsmodel.solvers.baselines import FixedLengthEncoding, merge_front
-from hapsmodel.solvers.population import PopulationOptions, initial_population
+from hapsmodel.solvers.first_population import PopulationOptions, initial_population
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import run
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem

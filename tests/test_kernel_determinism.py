@@ -20,7 +20,7 @@ import numpy as np
 
 import hapsmodel as hm
 from hapsmodel.scenario.scenario import Scenario
-from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.search import HapsSearchProblem
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
@@ -30,7 +30,7 @@ import sys
 import numpy as np
 import hapsmodel as hm
 from hapsmodel.scenario.scenario import Scenario
-from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.search import HapsSearchProblem
 
 problem = hm.PlacementProblem(Scenario.load(sys.argv[1]))

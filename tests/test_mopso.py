@@ -13,7 +13,7 @@ from _problems import start
 import hapsmodel.solvers.mopso as mp
 import hapsmodel.solvers.swarm as sw
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.solvers.population import PopulationOptions
+from hapsmodel.solvers.first_population import PopulationOptions
 from hapsmodel.solvers.registry import available_solvers, make_options, solver_info
 from hapsmodel.solvers.run import Checkpoint, run, solve
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem, SearchProblem

@@ -11,6 +11,7 @@ import pytest
 import hapsmodel
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.model.constraints.constraint_set import min_separation_m
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.matching import annd, annd_matrix, decision_crowding
 from hapsmodel.solvers.operators import (
     mutate_count,
@@ -18,7 +19,6 @@ from hapsmodel.solvers.operators import (
     variable_blx,
     variable_sbx,
 )
-from hapsmodel.solvers.population import initial_population
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem
 from hapsmodel.solvers.variation import variation
 

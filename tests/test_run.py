@@ -22,7 +22,7 @@ from hapsmodel.cli import main
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.results.result import Checkpoint, read_checkpoint, read_results, write_results
 from hapsmodel.solvers import available_solvers
-from hapsmodel.solvers.population import initial_population
+from hapsmodel.solvers.first_population import initial_population
 from hapsmodel.solvers.run import solver_options
 from hapsmodel.solvers.search import ContinuousProblem, HapsSearchProblem
 

@@ -10,9 +10,9 @@ import pytest
 from _problems import small_zdt1, start
 
 import hapsmodel.solvers.variation as pool
+from hapsmodel.solvers.first_population import mutation_triggers
 from hapsmodel.solvers.mopso import MOPSOOptions
 from hapsmodel.solvers.pool import variation_per_pair
-from hapsmodel.solvers.population import mutation_triggers
 from hapsmodel.solvers.rngstream import RawWords, choice_without_replacement, next_double
 from hapsmodel.solvers.variation import variation
 
