@@ -39,8 +39,8 @@ leaders. One generation (:meth:`MOPSO.step`) does the following.
 3. **Mutation.** The run's shared triggers
    (:func:`~hapsmodel.solvers.first_population.mutation_triggers` for generation ``g + 1``
    after ``g`` completed ones, ``n_max + 1`` columns: column 0 the count, column ``1 + j``
-   block ``j``; as the genetic solvers, but one trigger per particle instead of per pair), in the order of
-   :func:`~hapsmodel.solvers.operators.variation`: a triggered count is mutated by
+   block ``j``; as the genetic solvers, but one trigger per particle instead of per pair), in
+   the order of :func:`~hapsmodel.solvers.operators.variation`: a triggered count is mutated by
    :func:`~hapsmodel.solvers.operators.mutate_count` (dropped blocks take their velocity rows
    with them, the surviving blocks keep theirs, appended blocks start at rest), then every
    triggered block ``j < n`` gets bounded polynomial mutation. Mutation moves positions, not
