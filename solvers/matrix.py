@@ -8,7 +8,9 @@ settings, options, seeds and thresholds.
 Every :class:`~hapsmodel.model.problem_settings.ProblemSettings` field can be an axis
 (:data:`SETTING_AXES`: the error preset, the objective, the HAPS clock, the availability rule,
 the snapshots, tau and the count bounds): the matrix runs the product of the values given for
-each, and a cell names the value of every axis given (its file name and its table columns).
+each, and a cell names the value of every axis given two or more values (its file name and
+its table columns; a setting given one value applies to every cell, as the count bounds and
+tau always did, and the cells keep the names they had).
 
 Options given for the whole matrix go to every solver that takes them (as
 :func:`~hapsmodel.solvers.run.solver_options` passes common options); a key no solver of the
@@ -74,8 +76,9 @@ class Cell:
         The crossover-assignment threshold; None for a solver without one.
     seed : int
     settings : tuple of (str, str)
-        The other swept settings (:data:`SETTING_AXES` names) and their values as text
-        (:meth:`ProblemSettings.label`), in axis order; empty when none is swept.
+        The swept settings other than the preset (:data:`SETTING_AXES` names given two or more
+        values) and their values as text (:meth:`ProblemSettings.label`), in axis order;
+        empty when none is swept.
     """
 
     scenario: str
@@ -211,8 +214,9 @@ def plan_matrix(
 def _setting_combinations(
     settings: Mapping[str, Sequence[Any]],
 ) -> list[tuple[ProblemSettings, tuple[tuple[str, str], ...]]]:
-    """Every combination of the swept settings' values (axis order, each axis's values in
-    the order given), as ProblemSettings and the labels of the axes other than the preset."""
+    """Every combination of the settings' values (axis order, each axis's values in the order
+    given), as ProblemSettings and the labels of the swept axes (two or more values) other
+    than the preset."""
     unknown = sorted(set(settings) - set(SETTING_AXES))
     if unknown:
         raise InvalidInputError(
@@ -228,7 +232,11 @@ def _setting_combinations(
     out = []
     for chosen in itertools.product(*(values[name] for name in names)):
         given = ProblemSettings(**dict(zip(names, chosen, strict=True)))
-        swept = tuple((name, given.label(name)) for name in names if name != "errors")
+        swept = tuple(
+            (name, given.label(name))
+            for name in names
+            if name != "errors" and len(values[name]) > 1
+        )
         out.append((given, swept))
     return out
 

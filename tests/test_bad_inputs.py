@@ -192,9 +192,10 @@ def _problem(inputs: dict[str, Path]) -> hm.PlacementProblem:
 
 API_CASES: list[tuple[str, Callable[[dict[str, Path]], Any], type[HapsmodelError], str]] = [
     ("problem-none", lambda i: hm.PlacementProblem(None), InvalidInputError, r"needs a hapsmodel\.Scenario"),
-    ("problem-counts-text", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), n_haps="abc"), InvalidInputError, r"n_haps must be a pair"),
+    ("problem-counts-text", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), n_min="abc"), InvalidInputError, r"n_min must be a whole number of HAPS"),
+    ("problem-old-count-keyword", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), n_haps=(1, 3)), InvalidInputError, r"unknown problem setting\(s\) n_haps; the settings are n_min, n_max"),
     ("problem-counts-zero", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), n_min=0, n_max=3), InvalidInputError, r"n_min=0"),
-    ("problem-counts-float", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), n_min=1.5, n_max=3), InvalidInputError, r"whole HAPS counts"),
+    ("problem-counts-float", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), n_min=1.5, n_max=3), InvalidInputError, r"whole number of HAPS"),
     ("problem-tau-text", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), threshold_m="x"), InvalidInputError, r"threshold_m must be a positive"),
     ("problem-preset", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), errors="foggy"), HapsmodelError, r"unknown error preset"),
     ("problem-snapshots", lambda i: hm.PlacementProblem(hm.Scenario.load(i["scenario"]), snapshots=[999]).snapshot_indices, InvalidInputError, r"snapshot indices must lie in"),

@@ -150,7 +150,8 @@ def test_the_figures_are_those_of_the_cell_files(
         return float(row[column])
 
     assert value("satellites", "", "0", "avg_peb_m") == sat_peb_m
-    assert value("reference", "", "9", "avg_peb_m") == sat_peb_m
+    assert value("satellites", "", "0", "objective_m") == sat_peb_m  # the method's objective
+    assert value("reference", "", "9", "objective_m") == sat_peb_m
     for solver, dth in {(s, d) for s, d, _ in cells}:
         results = [cells[key] for key in sorted(cells) if key[:2] == (solver, dth)]
         volumes = [
@@ -321,8 +322,8 @@ def test_without_a_satellite_only_peb_the_reference_comes_from_the_fronts(demo: 
     (group,) = comparison_summary(outcomes)["scenarios"]
     assert group["sat_only"]["avg_peb_m"] == np.inf
     ref = group["hv_reference"]
-    assert (ref["n_haps"], ref["avg_peb_m"]) == (5, 1.1 * max(finite))
-    assert "largest best PEB of the fronts" in ref["source"]
+    assert (ref["n_haps"], ref["objective_m"]) == (5, 1.1 * max(finite))
+    assert "largest best value of the fronts" in ref["source"]
     volumes = [_staircase_hv(list(f.items()), (5, 1.1 * max(finite)), 1) for f in fronts]
     assert group["solvers"][0]["hypervolume"]["median"] == pytest.approx(np.median(volumes))
     assert group["solvers"][0]["hypervolume"]["max"] > 0.0
@@ -422,9 +423,9 @@ def test_the_help_says_a_failed_cell_exits_2(capsys: pytest.CaptureFixture[str])
 def test_compare_sweeps_objectives_and_the_availability_rule(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Two objectives x one availability rule: two cells, each named by its settings and
-    recording them; summary.csv has a column per swept setting naming both objectives; the
-    best value per count is the objective's, avg_peb_m the method's PEB of that member."""
+    """Two objectives x one availability rule: two cells, each named by its objective and
+    recording all its settings; summary.csv has a column for the swept objective naming both;
+    the best value per count is the objective's, avg_peb_m the method's PEB of that member."""
     folder = tmp_path / "sweep"
     args = [DEMO_H5, "--solver", "asdnsga2", "--objective", "peb", "--objective", "vpeb",
             "--haps-availability", "receiver", "--seeds", "1", "--generations", "2",
@@ -433,8 +434,8 @@ def test_compare_sweeps_objectives_and_the_availability_rule(
     assert code == 0, stderr
     stems = sorted(p.stem for p in (folder / "cells").glob("*.h5"))
     assert stems == [
-        "demo__baseline__objective-peb__availability-receiver__nmax-3__asdnsga2__seed0",
-        "demo__baseline__objective-vpeb__availability-receiver__nmax-3__asdnsga2__seed0",
+        "demo__baseline__objective-peb__asdnsga2__seed0",
+        "demo__baseline__objective-vpeb__asdnsga2__seed0",
     ]
     scenario = Scenario.load(DEMO_H5)
     for stem, metric in zip(stems, ("3d", "vertical"), strict=True):
@@ -455,10 +456,10 @@ def test_compare_sweeps_objectives_and_the_availability_rule(
             if metric == "vertical":
                 assert row["objective_m"] < row["avg_peb_m"]  # VPEB below the 3D bound
     header = (folder / "summary.csv").read_text().splitlines()[0].split(",")
-    assert header[:4] == ["scenario", "errors", "objective", "haps_availability"]
+    assert header[:4] == ["scenario", "errors", "objective", "solver"]  # one value: no column
     assert {r["objective"] for r in _rows(folder)} == {"peb", "vpeb"}
-    assert {r["haps_availability"] for r in _rows(folder)} == {"receiver"}
     md = (folder / "summary.md").read_text()
-    assert "## Overview" in md and "| objective | haps_availability | n_max |" in md
+    assert "## Overview" in md and "| scenario | errors | objective | solver |" in md
+    assert "HAPS availability receiver" in md  # a setting of every cell, in each section
     code, stdout, _ = _run(capsys, *args)  # again: both cells finished, skipped
     assert code == 0 and "2 already finished (skipped), 0 run now" in stdout

@@ -340,11 +340,12 @@ def test_csv_reads_back_as_the_geojson(work: Path, stored: dict[str, Any]) -> No
 
 
 def _problem(scenario: Scenario, settings: dict[str, Any]) -> PlacementProblem:
+    """The problem of a result file's recorded settings, built independently of the reader."""
     return PlacementProblem(
         scenario,
         n_min=settings["n_min"], n_max=settings["n_max"],
         errors=ErrorPreset.from_dict(settings["errors"]),
-        snapshots=settings["snapshots"],
+        snapshots=tuple(settings["snapshot_indices"]),
         threshold_m=settings["threshold_m"],
         haps_availability=settings["haps_availability"],
     )
@@ -358,7 +359,7 @@ def test_receiver_peb_is_the_problems_per_receiver_mean(
     _, sat_each = problem.avg_peb([np.zeros((0, 3))], per_receiver=True)
     sat_only_m = sat_each[0].mean(axis=0)
     # the build's satellite-only PEB per epoch, averaged over the recorded snapshots
-    snapshot_mean_m = scenario.sat_only_peb_m[stored["problem"]["snapshots"]].mean()
+    snapshot_mean_m = scenario.sat_only_peb_m[stored["problem"]["snapshot_indices"]].mean()
     np.testing.assert_allclose(sat_only_m.mean(), snapshot_mean_m, rtol=1e-9)
     for member, n in enumerate(stored["count"]):
         mine = [f["properties"] for f in receivers if f["properties"]["member_index"] == member]
