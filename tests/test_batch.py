@@ -182,3 +182,21 @@ def test_cells_sharing_an_sdp_run_solve_it_once(demo, monkeypatch) -> None:
         warm = run(prob, ["sdp"], {"sdp": warm_options})["sdp"]
         direct = run(prob, [job.solver], {job.solver: job.options}, warm_start=warm)
         _same(results[index], direct[job.solver])
+
+
+def test_one_warm_start_path_checks_and_seeds_every_caller() -> None:
+    from hapsmodel.solvers.warm_start import check_warm_start, warm_start_options
+
+    assert warm_start_options({"receivers": 6}, 4) == {"receivers": 6, "seed": 4}
+    assert warm_start_options({"receivers": 6, "seed": 1}, 4)["seed"] == 4  # the run's seed
+    assert warm_start_options({}, None) == {}
+    check_warm_start(["asdnsga2", "mopso"], "sdp", {"receivers": 6})  # accepted
+    check_warm_start(["greedy"], None)  # no warm start: nothing to check
+    for solvers, start, options, message in (
+        (["greedy"], "sdp", {}, r"greedy take no warm start"),
+        (["asdnsga2"], "greedy", {}, r"unknown warm start 'greedy'; the one offered is sdp"),
+        (["asdnsga2"], "sdp", {"popsize": 3}, r"unknown option\(s\) popsize for solver 'sdp'"),
+        (["sdp"], "configurations", {}, r"sdp take no warm start"),
+    ):
+        with pytest.raises(InvalidInputError, match=message):
+            check_warm_start(solvers, start, options)
