@@ -135,7 +135,7 @@ def test_load_and_save_methods_use_the_scenario_file(tmp_path: Path, scenario: S
     assert set(fields_read) == {field.name for field in fields(Scenario)}
     assert set(fields_read["city"]) == {field.name for field in fields(CityMeshData)}
     np.testing.assert_array_equal(fields_read["sat_ecef_m"], scenario.sat_ecef_m)
-    assert fields_read["settings"] == scenario.settings
+    assert Settings(**fields_read["settings"]) == scenario.settings  # the file layer: plain values
 
 
 def test_file_is_small(scenario_file: Path) -> None:
@@ -596,3 +596,10 @@ def test_copy_of_a_valid_file_reads(tmp_path: Path, scenario_file: Path) -> None
     copy = tmp_path / "copy.h5"
     shutil.copyfile(scenario_file, copy)
     assert Scenario.load(copy).n_receivers == N
+
+
+def test_the_settings_attributes_are_the_settings_fields() -> None:
+    """The file layer knows /settings by name and kind; the scenario's Settings by its fields:
+    the two lists are the same."""
+    kinds = {f.name: type(f.default) for f in fields(Settings)}
+    assert kinds == scenario_schema.SETTINGS_ATTRIBUTES

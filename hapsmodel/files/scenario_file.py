@@ -149,7 +149,7 @@ def _write_content(h5: h5py.File, content: Content) -> None:
     h5["/city"].attrs["source"] = content.city_source
     h5["/city"].attrs["origin_lla"] = content.city_origin_lla
     _write_attrs(h5.create_group("errors"), _errors_attrs(content.errors))
-    _write_attrs(h5.create_group("settings"), asdict(content.settings))
+    _write_attrs(h5.create_group("settings"), dict(content.settings))
     _write_attrs(h5.create_group("metadata", track_order=True), content.metadata)
 
 
@@ -239,7 +239,7 @@ def read_scenario_fields(path: str | Path) -> dict[str, Any]:
     dict
         The Scenario's fields: read-only float64 arrays (int64 indices, bool ROI),
         ``sat_names`` a tuple of str, ``errors`` rebuilt by :meth:`ErrorPreset.from_dict`,
-        ``settings`` a :class:`~hapsmodel.scenario.settings.Settings`, ``metadata`` a dict, and
+        ``settings`` a dict of the ``/settings`` attributes, ``metadata`` a dict, and
         ``city`` a dict of the fields of :class:`~hapsmodel.scenario.scenario.CityMeshData`.
 
     Raises

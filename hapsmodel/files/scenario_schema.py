@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -20,12 +21,12 @@ from numpy.typing import NDArray
 from hapsmodel.files.hdf5 import FormatError, decoded
 from hapsmodel.gnss.ranging import ErrorPreset
 from hapsmodel.gnss.systems import SYSTEMS
-from hapsmodel.scenario.settings import Settings
 
 __all__ = [
     "DATASETS",
     "ERROR_ATTRS",
     "KIND_TEXT",
+    "SETTINGS_ATTRIBUTES",
     "SYSTEM_PREFIXES",
     "Content",
     "DatasetSpec",
@@ -162,7 +163,7 @@ class Content:
     city_source: str
     city_origin_lla: NDArray[np.float64]
     errors: ErrorPreset
-    settings: Settings
+    settings: dict[str, float | int]
     metadata: dict[str, Any]
 
 
@@ -234,7 +235,7 @@ def check_content(content: Content) -> None:
 def _check_roi(content: Content) -> None:
     """The ROI must hold a receiver: the objective averages over it."""
     if not content.arrays["/receivers/roi"].any():
-        threshold = content.settings.skyline_threshold_deg
+        threshold = content.settings["skyline_threshold_deg"]
         raise FormatError(
             "/receivers/roi selects no receiver: none has a mean skyline elevation above "
             f"skyline_threshold_deg = {threshold:g} deg (the ROI rule), so there is no PEB to "
@@ -343,14 +344,29 @@ def _check_systems(systems: NDArray[Any]) -> None:
             )
 
 
-def settings_from(values: Mapping[str, Any]) -> Settings:
-    """Settings from a mapping (HDF5 attributes or asdict), every field present and typed."""
+SETTINGS_ATTRIBUTES: dict[str, type] = {
+    "elevation_mask_deg": float,
+    "skyline_threshold_deg": float,
+    "alt_min_m": float,
+    "alt_max_m": float,
+    "n_min": int,
+    "n_max": int,
+    "peb_threshold_m": float,
+    "n_worst": int,
+}
+"""The attributes of ``/settings`` and their kinds (the fields of
+:class:`hapsmodel.scenario.settings.Settings`, which a test keeps equal)."""
+
+
+def settings_from(values: Mapping[str, Any]) -> dict[str, float | int]:
+    """The ``/settings`` values of a mapping (HDF5 attributes or ``asdict`` of the scenario's
+    settings), every attribute present and typed."""
     typed: dict[str, Any] = {}
-    for field in fields(Settings):
-        if field.name not in values:
-            raise FormatError(f"attribute `{field.name}` of /settings is missing")
-        typed[field.name] = _setting_value(field.name, values[field.name], type(field.default))
-    return Settings(**typed)
+    for name, kind in SETTINGS_ATTRIBUTES.items():
+        if name not in values:
+            raise FormatError(f"attribute `{name}` of /settings is missing")
+        typed[name] = _setting_value(name, values[name], kind)
+    return typed
 
 
 def _setting_value(name: str, value: Any, kind: type) -> Any:
@@ -364,10 +380,10 @@ def _setting_value(name: str, value: Any, kind: type) -> Any:
     raise FormatError(f"/settings `{name}` is {plain!r}, expected {expected}")
 
 
-def check_settings(settings: Settings) -> None:
+def check_settings(values: Mapping[str, float | int]) -> None:
     """Every setting finite and within the rules of docs/file-formats.md, else a FormatError."""
-    s = settings
-    for name, value in asdict(s).items():
+    s = SimpleNamespace(**values)
+    for name, value in values.items():
         if not math.isfinite(value):
             raise FormatError(f"/settings `{name}` is {value}, expected a finite number")
     rules = (

@@ -153,7 +153,8 @@ class Scenario:
             :func:`hapsmodel.files.scenario_file.read_scenario_fields`).
         """
         fields = read_scenario_fields(path)
-        return cls(**fields | {"city": CityMeshData(**fields["city"])})
+        city, settings = CityMeshData(**fields["city"]), Settings(**fields["settings"])
+        return cls(**fields | {"city": city, "settings": settings})
 
     def save(self, path: str | Path) -> None:
         """Write the scenario atomically to ``path`` (HDF5, schema v2)."""

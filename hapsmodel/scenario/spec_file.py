@@ -59,7 +59,7 @@ def settings_values(table: dict[str, Any], path: Path) -> Settings:
                 f"spec file {path}: [settings] {key} = {toml_text(value)} is not {kind}; write "
                 f"e.g. {key} = {defaults[key]}"
             ) from None
-    return settings_from({**defaults, **table})
+    return Settings(**settings_from({**defaults, **table}))
 
 
 def toml_text(value: Any) -> str:
