@@ -349,3 +349,53 @@ def test_read_state_without_a_checkpoint(result_file: Path) -> None:
         read_states(result_file)
     with pytest.raises(DataFileError, match="holds no solver 'nsga3'; it holds toy-random"):
         read_states(result_file, ["nsga3"])
+
+
+def _edit_record(edit: Any) -> Any:
+    """An h5py edit of a result file's recorded problem (the root attribute ``problem``)."""
+    from hapsmodel.files import statecodec
+
+    def apply(f: h5py.File) -> None:
+        record = statecodec.loads(f.attrs["problem"], "problem")
+        edit(record)
+        f.attrs["problem"] = statecodec.dumps(record, "problem")
+
+    return apply
+
+
+def test_a_file_from_before_the_typed_settings_reads_as_it_was_made(
+    tmp_path: Path, result_file: Path, problem: PlacementProblem
+) -> None:
+    """Older files recorded the snapshot indices as ``snapshots`` and had no availability rule,
+    objective or clock: ProblemSettings.from_dict gives what they were made with."""
+
+    def to_old(record: dict[str, Any]) -> None:
+        record["snapshots"] = record.pop("snapshot_indices")
+        for key in ("haps_availability", "objective", "haps_clock"):
+            del record[key]
+
+    old = read_results(_copy_with(tmp_path, result_file, _edit_record(to_old)))
+    indices = tuple(int(i) for i in problem.snapshot_indices)
+    assert old.settings.snapshots == old.snapshot_indices == indices
+    assert (old.settings.haps_availability, old.settings.haps_clock) == ("receiver", "gps")
+    assert old.settings.objective.is_method
+    again = old.make_problem(problem.scenario)
+    assert np.array_equal(again.snapshot_indices, problem.snapshot_indices)
+    assert again.haps_availability == "receiver"  # the rule those files were made under
+
+
+def test_recorded_snapshots_that_the_rule_does_not_give_are_refused(
+    tmp_path: Path, result_file: Path, problem: PlacementProblem
+) -> None:
+    def shifted(record: dict[str, Any]) -> None:
+        record["snapshot_indices"] = [i + 1 for i in record["snapshot_indices"]]
+
+    run = read_results(_copy_with(tmp_path, result_file, _edit_record(shifted)))
+    with pytest.raises(DataFileError, match=r"recorded snapshots .* are not the ones the scenario"):
+        run.make_problem(problem.scenario)
+
+    def unknown_objective(record: dict[str, Any]) -> None:
+        record["objective"] = {"metric": "sideways"}
+
+    with pytest.raises(DataFileError, match=r"problem settings are unusable.*metric"):
+        read_results(_copy_with(tmp_path, result_file, _edit_record(unknown_objective)))

@@ -233,7 +233,7 @@ class ProblemSettings:
                 objective=ObjectiveSpec.from_dict(objective or {}),
                 haps_clock=str(given["haps_clock"]),
             )
-        except (KeyError, TypeError, ValueError, ErrorModelError) as err:
+        except (KeyError, TypeError, ValueError, ErrorModelError, InvalidInputError) as err:
             raise InvalidInputError(f"the problem settings are unusable ({err})") from None
 
     def differences(self, other: ProblemSettings, names: Sequence[str] | None = None) -> list[str]:
