@@ -31,7 +31,7 @@ from hapsmodel.cli.common import (
     stderr_console,
 )
 from hapsmodel.cli.dry_run import NOTHING_RUN, cells_text, problem_text
-from hapsmodel.cli.problem_options import setting_value
+from hapsmodel.cli.problem_options import setting_options, setting_value
 from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.hdf5 import file_sha256
@@ -289,31 +289,6 @@ def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
     help="Error-model preset (repeat, or a comma list; default each scenario's).",
 )
 @click.option(
-    "--objective",
-    multiple=True,
-    metavar="WORDS",
-    help="Objective to sweep (repeat; words as for `hapsmodel solve --objective`, e.g. "
-    "--objective peb --objective vpeb; default the method's).",
-)
-@click.option(
-    "--haps-clock",
-    multiple=True,
-    type=click.Choice(["gps", "own"]),
-    help="HAPS time scale to sweep (repeat; default gps).",
-)
-@click.option(
-    "--haps-availability",
-    multiple=True,
-    type=click.Choice(["center", "receiver"]),
-    help="HAPS availability rule to sweep (repeat; default center, the method's).",
-)
-@click.option(
-    "--snapshots",
-    multiple=True,
-    type=click.Choice(["worst", "all"]),
-    help="Epochs the objective runs over, to sweep (repeat; default worst).",
-)
-@click.option(
     "--dth",
     multiple=True,
     callback=_thresholds,
@@ -332,21 +307,7 @@ def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
     help="Any other solver option, for every solver that takes it (repeat), e.g. "
     "coarse_az_step_deg=30 or max_evaluations=5000.",
 )
-@click.option(
-    "--n-min",
-    type=int,
-    multiple=True,
-    help="Fewest HAPS (repeat to sweep; default the scenario's).",
-)
-@click.option(
-    "--n-max", type=int, multiple=True, help="Most HAPS (repeat to sweep; default the scenario's)."
-)
-@click.option(
-    "--threshold-m",
-    type=float,
-    multiple=True,
-    help="PEB threshold tau (repeat to sweep; default the scenario's).",
-)
+@setting_options(tuple(n for n in SETTING_AXES if n != "errors"), sweep=True)
 @click.option(
     "-o",
     "--output",

@@ -8,7 +8,7 @@ from typing import Any
 import click
 
 from hapsmodel.cli.common import echo_summary
-from hapsmodel.cli.problem_options import settings_given
+from hapsmodel.cli.problem_options import setting_options, settings_given
 from hapsmodel.model.objective.robust import Drift
 from hapsmodel.model.problem_settings import ProblemSettings
 from hapsmodel.results.summaries import evaluation_report, format_evaluation
@@ -41,28 +41,7 @@ def _parse_haps(
     metavar="AZ_DEG,EL_DEG,ALT_M",
     help="A HAPS seen from the region center, altitude in metres (repeat for several).",
 )
-@click.option("--errors", metavar="PRESET", help="Error-model preset (default: the scenario's).")
-@click.option(
-    "--haps-availability",
-    type=click.Choice(["center", "receiver"]),
-    help="A HAPS counts at every ROI receiver once it meets the mask at the center (center, "
-    "the default), or only above the mask at each receiver (receiver).",
-)
-@click.option(
-    "--haps-clock",
-    type=click.Choice(["gps", "own"]),
-    help="The HAPS' time scale: GPS's (gps, the default) or a clock of their own (own).",
-)
-@click.option(
-    "--snapshots",
-    type=click.Choice(["worst", "all"]),
-    help="Epochs the averages run over: the worst snapshots (default) or every epoch.",
-)
-@click.option(
-    "--objective",
-    metavar="WORDS",
-    help="Also report this objective (words as for `hapsmodel solve --objective`).",
-)
+@setting_options(("errors", "haps_availability", "haps_clock", "snapshots", "objective"))
 @click.option(
     "--drift-m",
     type=float,

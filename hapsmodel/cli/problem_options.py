@@ -1,20 +1,32 @@
 """The problem-setting flags of ``solve``, ``evaluate`` and ``compare``, as ProblemSettings fields.
 
-Every command that builds a :class:`~hapsmodel.model.problem.PlacementProblem` takes the same flags
-(``--n-min``, ``--n-max``, ``--errors``, ``--threshold-m``, ``--haps-availability``,
-``--haps-clock``, ``--snapshots``, ``--objective``); :func:`settings_given` turns the ones
+Every command that builds a :class:`~hapsmodel.model.problem.PlacementProblem` takes the same
+flags (``--n-min``, ``--n-max``, ``--errors``, ``--threshold-m``, ``--haps-availability``,
+``--haps-clock``, ``--snapshots``, ``--objective``), declared once here
+(:func:`setting_options`; repeatable in a comparison); :func:`settings_given` turns the ones
 given into :class:`~hapsmodel.model.problem_settings.ProblemSettings` fields, so a command never
 spells the settings out one by one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
-from hapsmodel.model.objective.robust import ObjectiveSpec
-from hapsmodel.model.problem_settings import ProblemSettings
+import click
 
-__all__ = ["SETTING_FLAGS", "flag_of", "setting_value", "settings_conflicts", "settings_given"]
+from hapsmodel.model.objective.robust import ObjectiveSpec
+from hapsmodel.model.problem_settings import HAPS_AVAILABILITY, SNAPSHOT_RULES, ProblemSettings
+from hapsmodel.scenario.snapshots import HAPS_CLOCKS
+
+__all__ = [
+    "SETTING_FLAGS",
+    "flag_of",
+    "setting_options",
+    "setting_value",
+    "settings_conflicts",
+    "settings_given",
+]
 
 SETTING_FLAGS: tuple[str, ...] = (
     "n_min",
@@ -27,6 +39,54 @@ SETTING_FLAGS: tuple[str, ...] = (
     "objective",
 )
 """The ProblemSettings fields with a command-line flag of the same name (``--n-min``, ...)."""
+
+_FLAGS: dict[str, dict[str, Any]] = {
+    "n_min": {"type": int, "help": "Fewest HAPS (default the scenario's, at least 1)."},
+    "n_max": {"type": int, "help": "Most HAPS (default the scenario's)."},
+    "errors": {"metavar": "PRESET", "help": "Error-model preset (default the scenario's)."},
+    "threshold_m": {
+        "type": float,
+        "help": "PEB threshold tau of the elite rule (default the scenario's).",
+    },
+    "haps_availability": {
+        "type": click.Choice(HAPS_AVAILABILITY),
+        "help": "A HAPS counts at every ROI receiver once it meets the mask at the center "
+        "(center, the method's default) or only above the mask at each receiver (receiver).",
+    },
+    "haps_clock": {
+        "type": click.Choice(HAPS_CLOCKS),
+        "help": "The HAPS' time scale: GPS's (gps, the default, as the method) or a clock of "
+        "their own (own).",
+    },
+    "snapshots": {
+        "type": click.Choice(SNAPSHOT_RULES),
+        "help": "Epochs the objective runs over: the scenario's worst snapshots (worst, the "
+        "method's, default) or every epoch of the day (all).",
+    },
+    "objective": {
+        "metavar": "WORDS",
+        "help": "What to minimize instead of the method's average 3D PEB: comma-separated "
+        "words peb|hpeb|vpeb, mean|pNN (over the snapshots), n-1-worst|n-1-mean, "
+        "drift=RADIUS_M[:VERTICAL_M[:expected|worst]], e.g. hpeb,p95 (docs/beyond.md).",
+    },
+}
+
+
+def setting_options(
+    names: tuple[str, ...] = SETTING_FLAGS, sweep: bool = False
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """The click options of these settings, in :data:`SETTING_FLAGS` order; ``sweep``: each
+    may be repeated (a comparison runs the product of the values)."""
+
+    def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
+        for name in reversed([n for n in SETTING_FLAGS if n in names]):
+            spec = dict(_FLAGS[name])
+            if sweep:
+                spec["help"] += " Repeat to sweep."
+            fn = click.option(flag_of(name), name, multiple=sweep, **spec)(fn)
+        return fn
+
+    return decorate
 
 
 def flag_of(name: str) -> str:

@@ -30,7 +30,12 @@ from hapsmodel.cli.common import (
     stderr_console,
 )
 from hapsmodel.cli.dry_run import NOTHING_RUN, budget_text, problem_text
-from hapsmodel.cli.problem_options import flag_of, settings_conflicts, settings_given
+from hapsmodel.cli.problem_options import (
+    flag_of,
+    setting_options,
+    settings_conflicts,
+    settings_given,
+)
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.files.hdf5 import file_sha256
@@ -332,38 +337,7 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     metavar="N",
     help="Evaluate the objective in shards of N ROI receivers on the workers (city-scale ROIs).",
 )
-@click.option(
-    "--threshold-m",
-    type=float,
-    help="PEB threshold tau of the elite rule (default the scenario's).",
-)
-@click.option("--errors", metavar="PRESET", help="Error-model preset (default the scenario's).")
-@click.option("--n-min", type=int, help="Fewest HAPS (default the scenario's, at least 1).")
-@click.option("--n-max", type=int, help="Most HAPS (default the scenario's).")
-@click.option(
-    "--haps-availability",
-    type=click.Choice(["center", "receiver"]),
-    help="A HAPS counts at every ROI receiver once it meets the mask at the center (center, "
-    "the method's default) or only above the mask at each receiver (receiver).",
-)
-@click.option(
-    "--haps-clock",
-    type=click.Choice(["gps", "own"]),
-    help="The HAPS' time scale: GPS's (the default, as the method) or a clock of their own.",
-)
-@click.option(
-    "--snapshots",
-    type=click.Choice(["worst", "all"]),
-    help="Epochs the objective runs over: the scenario's worst snapshots (the method's, "
-    "default) or every epoch of the day.",
-)
-@click.option(
-    "--objective",
-    metavar="WORDS",
-    help="What to minimize instead of the method's average 3D PEB: comma-separated words "
-    "peb|hpeb|vpeb, mean|pNN (over the snapshots), n-1-worst|n-1-mean, "
-    "drift=RADIUS_M[:VERTICAL_M[:expected|worst]], e.g. hpeb,p95 (docs/beyond.md).",
-)
+@setting_options()
 @click.option(
     "-o",
     "--output",
