@@ -1,15 +1,17 @@
 """hapsmodel: plan High-Altitude Platform Stations that augment GNSS positioning in cities.
 
-The stable public surface is re-exported here; modules hold one responsibility each:
+The stable public surface is re-exported here; the folders show the layers
+(docs/architecture.md), bottom up:
 
-* :mod:`hapsmodel.gnss.geodesy` - WGS-84 transforms, azimuth/elevation, curvature-aware ray points
-* :mod:`hapsmodel.gnss.orbits` - epochs, GPS positions from TLEs and the nominal 24-slot
-  constellation
-* :mod:`hapsmodel.gnss.ranging` - LOS/NLOS pseudorange error models, Fisher information, presets
-* :mod:`hapsmodel.gnss.peb` - position error bound and GDOP kernels (reference and fast)
-* :class:`Scenario` (data) -> :class:`PlacementProblem` (variables, named constraints,
-  objectives) -> :func:`solve` by solver name (:mod:`hapsmodel.solvers`) -> :class:`Result`
-  (values only; :meth:`Result.save` / :meth:`Result.load`, :func:`read_results`)
+* :mod:`hapsmodel.gnss` - WGS-84 geodesy, orbits, pseudorange error models, the PEB kernels
+  (``hm.geodesy``, ``hm.orbits``, ``hm.ranging``, ``hm.peb``)
+* :mod:`hapsmodel.scenario` - the :class:`Scenario` built once and stored in scenario.h5
+* :mod:`hapsmodel.model` - :class:`PlacementProblem` (variables, named constraints,
+  objectives; ``hm.constraints`` holds the shipped constraint factories) and its
+  :class:`ProblemSettings`
+* :mod:`hapsmodel.solvers` - :func:`solve` / :func:`run` by solver name
+* :mod:`hapsmodel.results` - :class:`Result` (values only; :meth:`Result.save` /
+  :meth:`Result.load`, :func:`read_results`)
 """
 
 from pathlib import Path
