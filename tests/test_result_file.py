@@ -399,3 +399,11 @@ def test_recorded_snapshots_that_the_rule_does_not_give_are_refused(
 
     with pytest.raises(DataFileError, match=r"problem settings are unusable.*metric"):
         read_results(_copy_with(tmp_path, result_file, _edit_record(unknown_objective)))
+
+
+def test_a_record_without_snapshot_indices_is_refused(tmp_path: Path, result_file: Path) -> None:
+    def no_indices(record: dict[str, Any]) -> None:
+        del record["snapshot_indices"]  # and "snapshots" holds the rule, not indices
+
+    with pytest.raises(DataFileError, match=r"names no snapshot indices .*'worst'"):
+        read_results(_copy_with(tmp_path, result_file, _edit_record(no_indices)))

@@ -479,13 +479,25 @@ def read_results(path: str | Path) -> ResultFile:
         settings = ProblemSettings.from_dict(record)
     except InvalidInputError as err:
         raise DataFileError(f"result file {path}: {err}") from None
-    # files written before the settings were typed recorded the indices as `snapshots`
-    indices = record.get("snapshot_indices", record.get("snapshots"))
     return ResultFile(
         path=str(path),
         results=results,
         settings=settings,
-        snapshot_indices=tuple(int(i) for i in indices),
+        snapshot_indices=_recorded_indices(path, record),
         snapshots_reselected=bool(record.get("snapshots_reselected", False)),
         **info,
     )
+
+
+def _recorded_indices(path: str | Path, record: dict[str, Any]) -> tuple[int, ...]:
+    """The epochs a result file's problem ran over (files written before the settings were
+    typed recorded them as ``snapshots``)."""
+    indices = record.get("snapshot_indices", record.get("snapshots"))
+    ok = isinstance(indices, list) and len(indices) > 0
+    ok = ok and all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in indices)
+    if not ok:
+        raise DataFileError(
+            f"result file {path}: the recorded problem names no snapshot indices (got "
+            f"{indices!r}); the file is damaged: solve again"
+        )
+    return tuple(indices)
