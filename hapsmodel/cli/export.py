@@ -32,7 +32,12 @@ __all__ = ["export"]
     type=click.Choice(list(FORMATS)),
     help="Output format (default: from the output's suffix).",
 )
-@click.option("--solver", metavar="NAME", help="Solver whose plan to export (default the first).")
+@click.option(
+    "--solver",
+    metavar="NAME",
+    help="Solver whose plan to export (default: the recommended plan's, the plan `hapsmodel "
+    "info` states first).",
+)
 @click.option(
     "--count",
     "counts",

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.gnss.geodesy import ecef_to_lla
 from hapsmodel.model.problem import PlacementProblem
+from hapsmodel.results.plan import recommended_plan
 from hapsmodel.results.result import Configuration, Result, ResultFile
 from hapsmodel.scenario.scenario import Scenario
 
@@ -159,7 +160,8 @@ def build_plan(
         The scenario the run was made for (check it with
         :func:`hapsmodel.results.scenario_match.check_scenario_sha`).
     solver : str, optional
-        Default the file's first solver.
+        Default the solver of the run's recommended plan
+        (:func:`hapsmodel.results.plan.recommended_plan`), whose elite that plan is.
     counts, all_counts
         The members to export (see :func:`chosen_members`).
 
@@ -170,7 +172,8 @@ def build_plan(
     DataFileError
         If the recorded problem settings do not fit the scenario.
     """
-    name = run.solvers[0] if solver is None else solver
+    recommended = recommended_plan(run) if solver is None else None
+    name = recommended.solver if recommended is not None else solver or run.solvers[0]
     if name not in run.results:
         raise InvalidInputError(
             f"result file {run.path} holds no solver {name!r}; pass --solver with one of "

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hapsmodel.exceptions import InvalidInputError
 
-__all__ = ["Elite", "Evaluation", "Population", "as_configurations"]
+__all__ = ["Elite", "Evaluation", "Population", "as_configurations", "pick_elite"]
 
 
 @dataclass(frozen=True)
@@ -136,3 +136,33 @@ def as_configurations(population: Any) -> Population:
             "configurations must be (n, 3) arrays of ECEF metres (one row per HAPS); got "
             f"something else ({type(population).__name__})"
         ) from None
+
+
+def pick_elite(
+    objective_m: ArrayLike, counts: ArrayLike, threshold_m: float, feasible: ArrayLike | None = None
+) -> Elite:
+    """The decision rule: the fewest HAPS whose objective value is at most ``threshold_m``
+    (tau), then the lowest value; ties go to the first candidate in the given order.
+
+    If no (feasible) candidate meets tau, the lowest-value one is returned, flagged: among the
+    feasible ones, or among all when none is feasible.
+
+    Raises
+    ------
+    InvalidInputError
+        For no candidate.
+    """
+    values_m = np.asarray(objective_m, float)
+    counts = np.asarray(counts, np.int64)
+    ok = np.ones(values_m.size, bool) if feasible is None else np.asarray(feasible, bool)
+    if values_m.size == 0:
+        raise InvalidInputError("the elite rule needs at least one candidate")
+    meets = ok & (values_m <= threshold_m)
+    pool = np.flatnonzero(meets if meets.any() else ok if ok.any() else np.ones_like(ok))
+    key = (
+        np.lexsort((values_m[pool], counts[pool]))
+        if meets.any()
+        else np.argsort(values_m[pool], kind="stable")
+    )
+    i = int(pool[key[0]])
+    return Elite(i, int(counts[i]), float(values_m[i]), bool(meets.any()), bool(ok[i]))

@@ -38,7 +38,13 @@ from hapsmodel.model.objective.data import ObjectiveData
 from hapsmodel.model.objective.kernel import ReceiverSet, population_objective_reference
 from hapsmodel.model.objective.receiver_shards import DEFAULT_SHARD_RECEIVERS, ReceiverShards
 from hapsmodel.model.objective.robust import Drift, ObjectiveSpec, objective_values, with_statistic
-from hapsmodel.model.population import Elite, Evaluation, Population, as_configurations
+from hapsmodel.model.population import (
+    Elite,
+    Evaluation,
+    Population,
+    as_configurations,
+    pick_elite,
+)
 from hapsmodel.model.problem_settings import ProblemSettings
 from hapsmodel.model.region import Region
 from hapsmodel.model.repair.projection import project_configuration
@@ -220,13 +226,29 @@ class PlacementProblem:
 
     def record(self) -> dict[str, Any]:
         """What a result file records of the problem: the settings (:meth:`ProblemSettings.
-        to_dict`), the snapshot indices they give and whether the worst snapshots were
-        re-selected. User constraints (CasADi functions) are not recorded."""
+        to_dict`), the snapshot indices they give, whether the worst snapshots were
+        re-selected, the region centre and the satellites alone's values (the reference a
+        plan is stated against). User constraints (CasADi functions) are not recorded."""
         return {
             **self.settings.to_dict(),
             "snapshot_indices": [int(i) for i in self.snapshot_indices],
             "snapshots_reselected": bool(self.snapshots_reselected),
+            "center_lla": [float(v) for v in self.region.center_lla],
+            "satellites_alone": {
+                "avg_peb_m": self.satellites_alone_peb_m,
+                "objective_m": self.satellites_alone_m,
+            },
         }
+
+    @cached_property
+    def satellites_alone_peb_m(self) -> float:
+        """The method's average PEB of the satellites alone (no HAPS), metres."""
+        return float(self.avg_peb([np.zeros((0, 3))])[0])
+
+    @cached_property
+    def satellites_alone_m(self) -> float:
+        """The problem's objective of the satellites alone (no HAPS), metres."""
+        return float(self.objective_value([np.zeros((0, 3))])[0])
 
     # ------------------------------------------------------------------ data views
 
@@ -543,22 +565,7 @@ class PlacementProblem:
     def elite(
         self, objective_m: ArrayLike, counts: ArrayLike, feasible: ArrayLike | None = None
     ) -> Elite:
-        """The decision rule: fewest HAPS with an objective value <= tau, then the lowest.
-
-        If no (feasible) candidate meets tau, the lowest one is returned, flagged.
-        """
-        values_m = np.asarray(objective_m, float)
-        counts = np.asarray(counts, np.int64)
-        ok = np.ones(values_m.size, bool) if feasible is None else np.asarray(feasible, bool)
-        if values_m.size == 0:
-            raise InvalidInputError("the elite rule needs at least one candidate")
-        meets = ok & (values_m <= self.threshold_m)
-        pool = np.flatnonzero(meets if meets.any() else ok if ok.any() else np.ones_like(ok))
-        key = (
-            np.lexsort((values_m[pool], counts[pool]))
-            if meets.any()
-            else np.argsort(values_m[pool], kind="stable")
-        )
-        i = int(pool[key[0]])
-        return Elite(i, int(counts[i]), float(values_m[i]), bool(meets.any()), bool(ok[i]))
-
+        """The decision rule (:func:`~hapsmodel.model.population.pick_elite`) under this
+        problem's tau: fewest HAPS with an objective value <= tau, then the lowest; if none
+        meets tau, the lowest one, flagged."""
+        return pick_elite(objective_m, counts, self.threshold_m, feasible)

@@ -8,6 +8,8 @@ from typing import Any
 from hapsmodel.reporting.figure_set import ReportFigure, Skipped
 from hapsmodel.reporting.inputs import ReportInputs
 from hapsmodel.results.comparison_report import format_summary_markdown
+from hapsmodel.results.plan import Plan
+from hapsmodel.results.summaries import plan_headline
 
 __all__ = ["report_markdown"]
 
@@ -54,6 +56,32 @@ def _beyond(data: ReportInputs) -> list[str]:
     ]
 
 
+def _plan_lines(plan: Plan | None) -> list[str]:
+    """The recommended plan: one sentence and a table of where its HAPS fly."""
+    if plan is None:
+        return ["", "## Recommended plan", "", "No run holds a configuration: there is no plan."]
+    rows = []
+    for k, h in enumerate(plan.haps):
+        d = h.to_dict()
+        far = "-" if h.distance_m is None else f"{h.distance_m / 1e3:.2f}"
+        bearing = "-" if h.bearing_deg is None else f"{h.bearing_deg:.1f}"
+        rows.append(
+            f"| {k + 1} | {d['lat']} | {d['lon']} | {h.alt_m:.1f} | {far} | {bearing} | "
+            f"{h.az_deg:.2f} | {h.el_deg:.2f} |"
+        )
+    return [
+        "",
+        "## Recommended plan",
+        "",
+        f"**{plan_headline(plan.to_dict())}.**",
+        "",
+        "| HAPS | latitude | longitude | altitude (m) | from centre (km) | bearing (deg) | "
+        "az (deg) | el (deg) |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
 def _head(data: ReportInputs) -> list[str]:
     p = data.problem
     solvers = sorted({c.solver for c in data.cells})
@@ -78,9 +106,12 @@ def report_markdown(
     made: list[ReportFigure],
     skipped: list[Skipped],
     summary: dict[str, Any],
+    plan: Plan | None = None,
 ) -> str:
-    """The text of ``report.md``; images are linked by file name (beside the report)."""
-    lines = [*_head(data), "", "## Figures"]
+    """The text of ``report.md``; images are linked by file name (beside the report). The
+    recommended ``plan`` (the decision rule over every run's best configurations) comes
+    first, as ``hapsmodel info`` states it."""
+    lines = [*_head(data), *_plan_lines(plan), "", "## Figures"]
     for fig in made:
         lines += ["", f"### {fig.title}", "", f"![{fig.title}]({fig.file})", "", fig.caption]
     if skipped:

@@ -24,6 +24,7 @@ from hapsmodel.reporting.inputs import load_inputs
 from hapsmodel.reporting.markdown import report_markdown
 from hapsmodel.reporting.selection import select
 from hapsmodel.results.comparison import comparison_summary
+from hapsmodel.results.plan import stated_plan
 
 __all__ = ["ReportOutcome", "make_report", "prepare_folder"]
 
@@ -115,7 +116,13 @@ def make_report(
     for name, data_bytes in images.items():
         atomic_write_bytes(folder / name, data_bytes)
         files.append(folder / name)
-    text = report_markdown(data, made, skipped, summary)
+    plan = None
+    if chosen.elite is not None:
+        label, member = chosen.elite
+        p = data.problem
+        plan = stated_plan(member, label, None, p.settings, p.region.center_lla,
+                           p.satellites_alone_m)  # fmt: skip
+    text = report_markdown(data, made, skipped, summary, plan)
     atomic_write_text(folder / "report.md", text)
     atomic_write_text(folder / "report.html", report_html(text, images))
     files += [folder / "report.md", folder / "report.html"]

@@ -20,6 +20,7 @@ the same type. A Result holds values only:
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -258,6 +259,11 @@ class ResultFile:
     snapshots_reselected : bool
         Whether the worst snapshots were re-selected under an error model other than the
         scenario's.
+    center_lla : (float, float, float) or None
+        The region centre (deg, deg, m); None in files written before it was recorded.
+    satellites_alone_peb_m, satellites_alone_m : float or None
+        The satellites alone's average PEB and objective value on the problem's snapshots (the
+        reference a plan is stated against); None in files written before they were recorded.
     versions : dict
     hapsmodel_version, written_utc : str
     results : dict of str -> Result
@@ -286,6 +292,9 @@ class ResultFile:
     results: dict[str, Result]
     has_state: dict[str, bool]
     scenario_relpath: str = ""
+    center_lla: tuple[float, float, float] | None = None
+    satellites_alone_peb_m: float | None = None
+    satellites_alone_m: float | None = None
 
     def checkpoint(self) -> Checkpoint:
         """The run as :func:`hapsmodel.solvers.run` continues it (the solver states read from
@@ -485,6 +494,8 @@ def read_results(path: str | Path) -> ResultFile:
         settings=settings,
         snapshot_indices=_recorded_indices(path, record),
         snapshots_reselected=bool(record.get("snapshots_reselected", False)),
+        center_lla=_recorded_center(path, record),
+        **_recorded_satellites_alone(path, record),
         **info,
     )
 
@@ -501,3 +512,35 @@ def _recorded_indices(path: str | Path, record: dict[str, Any]) -> tuple[int, ..
             f"{indices!r}); the file is damaged: solve again"
         )
     return tuple(indices)
+
+
+def _recorded_center(path: str | Path, record: dict[str, Any]) -> tuple[float, float, float] | None:
+    """The region centre a result file recorded (None in older files)."""
+    center = record.get("center_lla")
+    if center is None:
+        return None
+    ok = isinstance(center, list) and len(center) == 3
+    ok = ok and all(isinstance(v, int | float) and math.isfinite(v) for v in center)
+    if not ok or not (-90.0 <= center[0] <= 90.0):
+        raise DataFileError(
+            f"result file {path}: the recorded centre {center!r} is not (lat_deg, lon_deg, alt_m); "
+            "the file is damaged: solve again"
+        )
+    return float(center[0]), float(center[1]), float(center[2])
+
+
+def _recorded_satellites_alone(path: str | Path, record: dict[str, Any]) -> dict[str, float | None]:
+    """The satellites alone's average PEB and objective value a result file recorded (None in
+    older files)."""
+    alone = record.get("satellites_alone")
+    if alone is None:
+        return {"satellites_alone_peb_m": None, "satellites_alone_m": None}
+    values = [
+        alone.get(k) if isinstance(alone, dict) else None for k in ("avg_peb_m", "objective_m")
+    ]
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and v > 0 for v in values):
+        raise DataFileError(
+            f"result file {path}: the recorded satellites-alone values {alone!r} are not two "
+            "positive numbers of metres; the file is damaged: solve again"
+        )
+    return {"satellites_alone_peb_m": float(values[0]), "satellites_alone_m": float(values[1])}

@@ -17,14 +17,17 @@ from hapsmodel.model.day import day_comparison
 from hapsmodel.model.objective.robust import Drift, ObjectiveSpec
 from hapsmodel.model.problem import PlacementProblem
 from hapsmodel.model.problem_settings import ProblemSettings
+from hapsmodel.results.plan import latitude_text, longitude_text, recommended_plan
 from hapsmodel.results.result import Result, ResultFile
 from hapsmodel.scenario.scenario import Scenario
 
 __all__ = [
     "evaluation_report",
     "format_evaluation",
+    "format_plan",
     "format_result_summary",
     "format_scenario_summary",
+    "plan_headline",
     "result_summary",
     "scenario_summary",
 ]
@@ -142,7 +145,7 @@ def format_scenario_summary(s: dict[str, Any]) -> str:
         f"{s['receiver_ids']['first']} to {s['receiver_ids']['last']}",
         f"mean skyline  {s['mean_skyline_el_deg']['all']:.1f} deg all, "
         f"{s['mean_skyline_el_deg']['roi']:.1f} deg ROI",
-        f"center        {lat:.6f} N, {lon:.6f} E, {h:.1f} m",
+        f"center        {latitude_text(lat)}, {longitude_text(lon)}, {h:.1f} m",
         f"satellites    {s['satellites']}{_by_system(s['satellite_systems'])} "
         f"({s['orbit_source']})",
         f"epochs        {s['epochs']['count']} from {s['epochs']['start_utc']} every "
@@ -320,6 +323,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
     settings = run.settings
     n_max = int(settings.n_max)  # type: ignore[arg-type]
     names = run.solvers
+    plan = recommended_plan(run)
     first = run.results[names[0]].options
     runs = {
         name: {
@@ -357,6 +361,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
         "elites": {name: _elite_summary(r) for name, r in run.results.items()},
+        "plan": None if plan is None else plan.to_dict(),
     }
 
 
@@ -378,11 +383,55 @@ def _value_name(problem: dict[str, Any], method_name: str) -> str:
     return method_name if problem["objective"].startswith("the method's") else "objective"
 
 
+def plan_headline(plan: dict[str, Any]) -> str:
+    """A plan (``Plan.to_dict()``) in one sentence: how many HAPS, from which solver, its value
+    against the satellites alone's, and whether it meets tau."""
+    what = _value_name({"objective": plan["objective"]}, "average PEB")
+    alone, cut = plan["satellites_alone_m"], plan["reduction_percent"]
+    if alone is None:
+        against = " (the satellites alone: not recorded in this file)"
+    elif cut is None:
+        against = f" against {alone:.3f} m for the satellites alone"
+    else:
+        against = f" against {alone:.3f} m for the satellites alone ({cut:.1f} % lower)"
+    if plan["meets_threshold"]:
+        verdict = f"meets tau {plan['threshold_m']:g} m"
+    elif plan["feasible"]:
+        verdict = f"FLAGGED: no member reaches tau {plan['threshold_m']:g} m, the lowest shown"
+    else:
+        verdict = "NO FEASIBLE member: the lowest shown violates a constraint"
+    member = "" if plan["index"] is None else f", Pareto member {plan['index']}"
+    return (
+        f"{plan['count']} HAPS ({plan['solver']}{member}): {what} {plan['objective_m']:.3f} m"
+        f"{against}; {verdict}"
+    )
+
+
+def format_plan(plan: dict[str, Any]) -> list[str]:
+    """The recommended plan (:func:`hapsmodel.results.plan.recommended_plan`'s ``to_dict``)
+    as the lines a planner reads first: how many HAPS, against the satellites alone, and
+    where each one flies."""
+    lines = [
+        f"PLAN          {plan_headline(plan)}",
+        f"  {'HAPS':>4}  {'latitude':>12}  {'longitude':>13}  {'alt (m)':>8}  "
+        f"{'from centre':>11}  {'bearing':>7}  {'az (deg)':>8}  {'el (deg)':>8}",
+    ]
+    for k, h in enumerate(plan["haps"]):
+        far = "-" if h["distance_m"] is None else f"{h['distance_m'] / 1e3:.2f} km"
+        bearing = "-" if h["bearing_deg"] is None else f"{h['bearing_deg']:.1f}"
+        lines.append(
+            f"  {k + 1:>4}  {h['lat']:>12}  {h['lon']:>13}  {h['alt_m']:>8.1f}  {far:>11}  "
+            f"{bearing:>7}  {h['az_deg']:>8.2f}  {h['el_deg']:>8.2f}"
+        )
+    return lines
+
+
 def format_result_summary(s: dict[str, Any]) -> str:
     """The text ``hapsmodel info`` and ``hapsmodel solve`` print for a :func:`result_summary`."""
     p, names, tau = s["problem"], s["solvers"], s["problem"]["threshold_m"]
     width = max(10, *(len(n) + 2 for n in names))
-    lines = [
+    lines = [*format_plan(s["plan"]), ""] if s["plan"] else []
+    lines += [
         f"result        {s['file']}: {s['status']}, step {s['generation']} of "
         f"{s['generations']}",
         f"scenario      {s['scenario']['file']} (sha256 {s['scenario']['sha256'][:16]}...)",
