@@ -152,3 +152,18 @@ def test_skyline_skyplots_draw_one_curve_per_variant_and_site() -> None:
     assert [line.get_label() for line in fig.axes[0].lines] == ["buildings", "with bridges"]
     with pytest.raises(InvalidInputError, match="at least one receiver"):
         figures.skyline_skyplots({})
+
+
+def test_the_reduction_scale_is_fitted_to_the_data() -> None:
+    """Reductions of 71..78 % spread over the whole scale (not one shade of a 0..78 % one);
+    a loss somewhere gives a diverging scale centred on 0."""
+    from hapsmodel.figures.maps import _reduction_colours
+
+    gains = np.linspace(71.0, 78.0, 200)
+    scale = _reduction_colours(gains)
+    low, top = np.percentile(gains, (2, 98))
+    assert scale["cmap"] == "Greens" and scale["norm"].vmax == top
+    assert 0.0 < scale["norm"].vmin < low and scale["norm"](low) > 0.2  # light, not white
+    assert np.ptp(scale["norm"](gains)) > 0.7  # the data use most of the scale
+    mixed = _reduction_colours(np.linspace(-20.0, 60.0, 200))
+    assert mixed["cmap"] == "RdYlGn" and mixed["norm"].vcenter == 0.0

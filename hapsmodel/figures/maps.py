@@ -21,6 +21,9 @@ __all__ = ["city_map", "peb_maps", "receiver_peb_m"]
 _ARROW_FRACTION = 0.3
 """HAPS directions are arrows from the centre this fraction of the map's extent long."""
 
+_LABEL_BOX = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.85}
+"""A label's background, so it reads over the receivers' dots."""
+
 
 def receiver_peb_m(
     problem: PlacementProblem, configurations: list[ArrayLike]
@@ -103,14 +106,18 @@ def _haps_arrows(ax: Axes, centre: NDArray[np.float64], az_deg: ArrayLike, el_de
         ax.annotate("", (centre[0] + dx, centre[1] + dy), (centre[0], centre[1]),
                     arrowprops={"arrowstyle": "->", "color": "k", "lw": 1.5})  # fmt: skip
         ax.text(centre[0] + 1.08 * dx, centre[1] + 1.08 * dy, f"H{k + 1}\n{el:.0f}°",
-                fontsize=7, ha="center", va="center")  # fmt: skip
+                fontsize=8, ha="center", va="center", zorder=6, bbox=_LABEL_BOX)  # fmt: skip
 
 
 def _reduction_colours(reduction_pct: NDArray[np.float64]) -> dict[str, object]:
-    """Greens from 0 when every receiver gains, else red below and green above 0."""
+    """A scale fitted to the data (2nd to 98th percentile): greens when every receiver gains
+    (light = the least gain, dark = the most), else red below and green above a white 0."""
     low, top = (float(v) for v in np.percentile(reduction_pct, (2, 98)))
     if low >= 0:
-        return {"cmap": "Greens", "norm": Normalize(0.0, max(top, 1.0))}
+        spread = max(top - low, 1.0)  # at least one percentage point across the scale
+        # the scale starts a third of the spread below the data, so the least gain is a light
+        # green that still shows on the white page
+        return {"cmap": "Greens", "norm": Normalize(max(top - 1.35 * spread, 0.0), top)}
     return {"cmap": "RdYlGn", "norm": TwoSlopeNorm(0.0, min(low, -1.0), max(top, 1.0))}
 
 
