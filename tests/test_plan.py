@@ -91,14 +91,20 @@ def test_positions_distances_and_the_satellites_alone(run_file: Path) -> None:
         assert 18e3 <= h.alt_m <= 22e3 and h.el_deg >= 10.0 - 1e-6
 
 
-def test_info_export_and_report_state_the_same_plan(
-    run_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_solve_info_export_and_report_state_the_same_plan(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    run_file = tmp_path / "run.h5"
+    code, out, err = _cli(capsys, "solve", DEMO_H5, *SOLVE, "-o", run_file, "--json")
+    assert code == 0, err
+    solved = json.loads(out)  # stdout is one JSON object; the plan comes first
+    plan = solved["plan"]
+    assert list(solved)[:2] == ["kind", "plan"] and f"wrote {run_file}" in err
     code, text, _ = _cli(capsys, "info", run_file)
     assert code == 0 and text.startswith("PLAN ")  # the answer first
     code, out, _ = _cli(capsys, "info", run_file, "--json")
-    plan = json.loads(out)["plan"]
-    assert plan["haps"] and text.splitlines()[0].endswith("meets tau 30 m")
+    assert json.loads(out)["plan"] == plan
+    assert plan["haps"] and text.splitlines()[0].endswith("meets tau 18 m")
     for h in plan["haps"]:
         assert h["lat"] in text and h["lon"] in text
         assert h["lon"].endswith(" W") and h["lat"].endswith(" N")  # Manhattan

@@ -8,6 +8,7 @@ round, saves, and says how to continue.
 
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import threading
@@ -23,6 +24,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from hapsmodel.cli.common import (
     GRID_FLAGS,
     check_output,
+    echo_summary,
     executor_from_options,
     executor_options,
     grid_options,
@@ -43,6 +45,7 @@ from hapsmodel.files.lock import exclusive_locks
 from hapsmodel.model.problem import PlacementProblem
 from hapsmodel.results.result import ResultFile, read_results, write_results
 from hapsmodel.results.summaries import (
+    elite_robustness,
     elite_robustness_lines,
     format_result_summary,
     result_summary,
@@ -370,9 +373,20 @@ def _already_complete(resume: Checkpoint, options: dict[str, Any]) -> bool:
     is_flag=True,
     help="Check the inputs and options and print the plan; run nothing, write nothing.",
 )
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print the summary (the recommended plan first) as one JSON object on stdout.",
+)
 @executor_options
 def solve(
-    scenario_file: str, output: str | None, resume: str | None, overwrite: bool, **given: Any
+    scenario_file: str,
+    output: str | None,
+    resume: str | None,
+    overwrite: bool,
+    as_json: bool,
+    **given: Any,
 ) -> None:
     """Search how many HAPS to fly and where: run the solvers side by side.
 
@@ -395,9 +409,10 @@ def solve(
         if plan.resume is not None and _already_complete(plan.resume, plan.options):
             click.echo(
                 f"the run in {resume} is already complete; pass --generations N above the "
-                "recorded number to extend it"
+                "recorded number to extend it",
+                err=as_json,
             )
-            click.echo(format_result_summary(result_summary(read_results(resume))))
+            echo_summary(result_summary(read_results(resume)), as_json, format_result_summary)
             return
     if given["shard_receivers"] is not None:
         whole_number("--shard-receivers", given["shard_receivers"], 1)
@@ -421,7 +436,12 @@ def solve(
             err=True,
         )
         raise KeyboardInterrupt
-    click.echo(f"wrote {plan.output}")
+    click.echo(f"wrote {plan.output}", err=as_json)
     written = read_results(plan.output)
-    click.echo(format_result_summary(result_summary(written)))
-    click.echo("\n" + "\n".join(elite_robustness_lines(plan.problem, written)))
+    summary = result_summary(written)
+    beyond = elite_robustness(plan.problem, written)
+    if as_json:
+        click.echo(json.dumps({**summary, "beyond_the_method": beyond}, indent=2))
+        return
+    click.echo(format_result_summary(summary))
+    click.echo("\n" + "\n".join(elite_robustness_lines(beyond)))

@@ -236,15 +236,22 @@ def _beyond_lines(b: dict[str, Any]) -> list[str]:
     return lines
 
 
-def elite_robustness_lines(problem: PlacementProblem, run: ResultFile) -> list[str]:
-    """For every solver's elite: HPEB/VPEB and the average PEB with one HAPS down."""
+def elite_robustness(problem: PlacementProblem, run: ResultFile) -> dict[str, dict[str, Any]]:
+    """For every solver's elite: HPEB/VPEB, the average PEB with one HAPS down and the value
+    of the problem's objective (:meth:`PlacementProblem.robustness`)."""
+    return {
+        name: problem.robustness(result.configuration(result.elite.index).ecef_m)
+        for name, result in run.results.items()
+        if result.elite is not None
+    }
+
+
+def elite_robustness_lines(beyond: dict[str, dict[str, Any]]) -> list[str]:
+    """:func:`elite_robustness` as the lines ``solve`` prints."""
     lines = []
-    for name, result in run.results.items():
-        if result.elite is None:
-            continue
-        config = result.configuration(result.elite.index).ecef_m
+    for name, figures in beyond.items():
         lines.append(f"elite {name}, beyond the method:")
-        lines += [f"  {line}" for line in _beyond_lines(problem.robustness(config))]
+        lines += [f"  {line}" for line in _beyond_lines(figures)]
     return lines
 
 
@@ -338,6 +345,7 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
     }
     return {
         "kind": "result",
+        "plan": None if plan is None else plan.to_dict(),
         "file": run.path,
         "status": run.status,
         "scenario": {"file": run.scenario_file, "sha256": run.scenario_sha256},
@@ -361,7 +369,6 @@ def result_summary(run: ResultFile) -> dict[str, Any]:
         "runs": runs,
         "pareto_best_peb_m": {n: _best_per_count(r, n_max) for n, r in run.results.items()},
         "elites": {name: _elite_summary(r) for name, r in run.results.items()},
-        "plan": None if plan is None else plan.to_dict(),
     }
 
 
