@@ -11,7 +11,8 @@ What a solver declares about itself (class attributes, read by the registry and 
 ``population_based`` (it starts from the shared first population of the run's seed and
 takes ``pop_size``), ``accepts_warm_start`` (configurations may seed that population),
 ``handles_user_constraints`` (it respects the problem's user CasADi constraints),
-``requires`` (optional packages it imports) and ``seed_matters`` (its result depends on the
+``requires`` (optional packages it imports, installed by the hapsmodel ``extra``) and
+``seed_matters`` (its result depends on the
 seed; a comparison runs a deterministic search once).
 
 Checkpoints: :meth:`Solver.get_state` returns the attributes named in ``STATE`` (numpy
@@ -148,6 +149,7 @@ class Solver:
     accepts_warm_start: ClassVar[bool] = False
     handles_user_constraints: ClassVar[bool] = True
     requires: ClassVar[tuple[str, ...]] = ()
+    extra: ClassVar[str] = ""  # the hapsmodel extra that installs ``requires``
     seed_matters: ClassVar[bool] = True
     STATE: ClassVar[tuple[str, ...]] = ()
     INT_STATE: ClassVar[tuple[str, ...]] = ()

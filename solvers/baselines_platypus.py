@@ -47,28 +47,15 @@ algorithm.
 
 from __future__ import annotations
 
+import functools
 import random
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any, ClassVar
+from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-from platypus import (
-    NSGAII,
-    NSGAIII,
-    OMOPSO,
-    PM,
-    SBX,
-    SMPSO,
-    Algorithm,
-    FitnessArchive,
-    GAOperator,
-    InjectedPopulation,
-    Problem,
-    Real,
-    Solution,
-)
 
 from hapsmodel.solvers.base import SolverOptions
 from hapsmodel.solvers.baselines import LibrarySolver
@@ -76,40 +63,32 @@ from hapsmodel.solvers.registry import register
 from hapsmodel.solvers.search import SearchProblem
 from hapsmodel.solvers.shared import default_partitions
 
+if TYPE_CHECKING:
+    from platypus import Algorithm, GAOperator, InjectedPopulation, Problem, Solution
+
 __all__ = ["PlatypusNSGA2", "PlatypusNSGA3", "PlatypusOMOPSO", "PlatypusSMPSO"]
 
 OMOPSO_EPSILON = 0.01
 """Box size per objective of OMOPSO's epsilon-dominance archive (not read by the search)."""
 
 
-class _BatchEvaluation:
-    """Mixin for a Platypus algorithm: ``evaluate_all`` gives every solution to
+@functools.cache
+def _library() -> SimpleNamespace:
+    """Platypus, imported on first use (``pip install "hapsmodel[baselines]"``), with its
+    algorithms evaluated in batches: each one's ``evaluate_all`` gives every solution to
     ``evaluate_batch`` in one call and counts them in ``nfe`` (as the library does)."""
+    import platypus
 
-    evaluate_batch: Callable[[list[Solution]], None]
-    nfe: int
-
-    def evaluate_all(self, solutions: list[Solution]) -> None:
-        """Evaluate ``solutions`` together."""
+    def evaluate_all(self: Any, solutions: list[Solution]) -> None:
         solutions = list(solutions)
         self.evaluate_batch(solutions)
         self.nfe += len(solutions)
 
-
-class _NSGAII(_BatchEvaluation, NSGAII):
-    """Platypus NSGA-II, evaluated in batches."""
-
-
-class _NSGAIII(_BatchEvaluation, NSGAIII):
-    """Platypus NSGA-III, evaluated in batches."""
-
-
-class _OMOPSO(_BatchEvaluation, OMOPSO):
-    """Platypus OMOPSO, evaluated in batches."""
-
-
-class _SMPSO(_BatchEvaluation, SMPSO):
-    """Platypus SMPSO, evaluated in batches."""
+    batched = {
+        name: type(f"_{name}", (getattr(platypus, name),), {"evaluate_all": evaluate_all})
+        for name in ("NSGAII", "NSGAIII", "OMOPSO", "SMPSO")
+    }
+    return SimpleNamespace(platypus=platypus, **batched)
 
 
 def _random_arrays(state: tuple) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -144,15 +123,17 @@ class PlatypusSolver(LibrarySolver):
     """
 
     requires: ClassVar[tuple[str, ...]] = ("platypus",)
+    extra: ClassVar[str] = "baselines"
     LISTS: ClassVar[tuple[str, ...]] = ("population",)
     """Names of the solution lists of :meth:`_lists`, the population (or swarm) first."""
 
     def __init__(self, problem: SearchProblem, options: SolverOptions) -> None:
         super().__init__(problem, options)
         e = self.encoding
-        self._problem = Problem(e.n_var, problem.n_obj, 1)
+        lib = _library().platypus
+        self._problem = lib.Problem(e.n_var, problem.n_obj, 1)
         bounds = zip(e.lower.tolist(), e.upper.tolist(), strict=True)
-        self._problem.types[:] = [Real(lo, hi) for lo, hi in bounds]
+        self._problem.types[:] = [lib.Real(lo, hi) for lo, hi in bounds]
         self._problem.constraints[:] = "<=0"
         self._random = random.Random(self.options.seed).getstate()
 
@@ -183,7 +164,7 @@ class PlatypusSolver(LibrarySolver):
         first = [self._solution(v) for v in V.tolist()]
         # InjectedPopulation hands its solutions out last first: reversed, the library's
         # population is in the order of the run's first population
-        self._algorithm = self._new_algorithm(InjectedPopulation(first[::-1]))
+        self._algorithm = self._new_algorithm(_library().platypus.InjectedPopulation(first[::-1]))
         self._advance()
 
     def _advance(self) -> None:
@@ -216,7 +197,7 @@ class PlatypusSolver(LibrarySolver):
 
     def _solution(self, variables: list[float]) -> Solution:
         """An unevaluated solution of the library's problem."""
-        solution = Solution(self._problem)
+        solution = _library().platypus.Solution(self._problem)
         solution.variables[:] = variables
         return solution
 
@@ -227,7 +208,7 @@ class PlatypusSolver(LibrarySolver):
         CV = np.asarray(CV, float).reshape(len(V))
         out = []
         for v, f, cv in zip(V.tolist(), F.tolist(), CV.tolist(), strict=True):
-            solution = Solution(self._problem)
+            solution = _library().platypus.Solution(self._problem)
             _fill(solution, v, f, cv)
             out.append(solution)
         return out
@@ -261,7 +242,7 @@ class PlatypusSolver(LibrarySolver):
         """A new algorithm holding the saved lists, counters and random state."""
         self._random = _random_tuple(library["random_words"], library["random_gauss"])
         random.Random().setstate(self._random)  # refuses a damaged state now, not later
-        self._algorithm = self._new_algorithm(InjectedPopulation([]))
+        self._algorithm = self._new_algorithm(_library().platypus.InjectedPopulation([]))
         lists = {
             name: self._solutions(library[f"{name}_V"], library[f"{name}_F"], library[f"{name}_CV"])
             for name in self.LISTS
@@ -277,8 +258,9 @@ class PlatypusSolver(LibrarySolver):
 def _ga_operator(options: Any) -> GAOperator:
     """SBX(p_c, eta_c) then PM(p_m, eta_m); floats, since Platypus divides an int PM
     probability by the number of variables."""
-    o = options
-    return GAOperator(SBX(float(o.p_c), float(o.eta_c)), PM(float(o.p_m), float(o.eta_m)))
+    o, lib = options, _library().platypus
+    crossover = lib.SBX(float(o.p_c), float(o.eta_c))
+    return lib.GAOperator(crossover, lib.PM(float(o.p_m), float(o.eta_m)))
 
 
 @register
@@ -290,7 +272,7 @@ class PlatypusNSGA2(PlatypusSolver):
     def _build(self, problem: Problem, generator: InjectedPopulation) -> Algorithm:
         """NSGAII with SBX and PM of the options."""
         o = self.options
-        return _NSGAII(problem, o.pop_size, generator=generator, variator=_ga_operator(o))
+        return _library().NSGAII(problem, o.pop_size, generator=generator, variator=_ga_operator(o))
 
     def _lists(self) -> dict[str, list[Solution]]:
         """The population."""
@@ -311,7 +293,8 @@ class PlatypusNSGA3(PlatypusNSGA2):
         """NSGAIII with the default partitions and ``pop_size`` members."""
         o = self.options
         divisions = default_partitions(self.problem.n_obj, o.pop_size)
-        algorithm = _NSGAIII(problem, divisions, generator=generator, variator=_ga_operator(o))
+        variator = _ga_operator(o)
+        algorithm = _library().NSGAIII(problem, divisions, generator=generator, variator=variator)
         algorithm.population_size = o.pop_size
         return algorithm
 
@@ -341,7 +324,7 @@ class _PlatypusSwarm(PlatypusSolver):
         ``initialize`` makes it."""
         a = self._algorithm
         a.particles, a.local_best = lists["particles"], lists["local_best"]
-        a.leaders = FitnessArchive(
+        a.leaders = _library().platypus.FitnessArchive(
             a.fitness, larger_preferred=a.larger_preferred, getter=a.fitness_getter
         )
         a.leaders += lists["leaders"]  # mutually non-dominated: all kept, in order
@@ -374,7 +357,7 @@ class PlatypusOMOPSO(_PlatypusSwarm):
     def _build(self, problem: Problem, generator: InjectedPopulation) -> Algorithm:
         """OMOPSO with ``p_m`` as its mutation probability."""
         o = self.options
-        return _OMOPSO(
+        return _library().OMOPSO(
             problem,
             [OMOPSO_EPSILON] * self.problem.n_obj,
             swarm_size=o.pop_size,
@@ -403,11 +386,11 @@ class PlatypusSMPSO(_PlatypusSwarm):
     def _build(self, problem: Problem, generator: InjectedPopulation) -> Algorithm:
         """SMPSO with PM(p_m, eta_m)."""
         o = self.options
-        return _SMPSO(
+        return _library().SMPSO(
             problem,
             swarm_size=o.pop_size,
             leader_size=o.pop_size,
             generator=generator,
             max_iterations=int(o.generations),
-            mutate=PM(float(o.p_m), float(o.eta_m)),
+            mutate=_library().platypus.PM(float(o.p_m), float(o.eta_m)),
         )

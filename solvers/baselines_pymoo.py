@@ -46,6 +46,7 @@ class PymooNSGA2(LibrarySolver):
 
     name: ClassVar[str] = "pymoo-nsga2"
     requires: ClassVar[tuple[str, ...]] = ("pymoo",)
+    extra: ClassVar[str] = "baselines"
 
     def _start(self, V: NDArray) -> None:
         """Build the algorithm with ``V`` as its sampling and evaluate its first population."""

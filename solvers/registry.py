@@ -39,6 +39,9 @@ class SolverInfo:
         Respects the problem's user CasADi constraints.
     requires : tuple of str
         Optional packages the solver imports.
+    extra : str
+        The hapsmodel extra that installs them (``pip install "hapsmodel[EXTRA]"``; "" for
+        none).
     seed_matters : bool
         Its result depends on the seed (False: a deterministic search, run once per seed
         axis of a comparison).
@@ -51,6 +54,7 @@ class SolverInfo:
     handles_user_constraints: bool
     requires: tuple[str, ...]
     seed_matters: bool = True
+    extra: str = ""
 
     @property
     def option_names(self) -> tuple[str, ...]:
@@ -75,6 +79,7 @@ def register(cls: type[Solver]) -> type[Solver]:
         handles_user_constraints=cls.handles_user_constraints,
         requires=tuple(cls.requires),
         seed_matters=cls.seed_matters,
+        extra=cls.extra,
     )
     return cls
 
@@ -101,9 +106,11 @@ def solver_info(name: str) -> SolverInfo:
     info = _REGISTRY[name]
     if not info.is_installed():
         missing = [p for p in info.requires if importlib.util.find_spec(p) is None]
+        extra = f'"hapsmodel[{info.extra}]"' if info.extra else " ".join(missing)
+        how = f"pip install {extra}"
         raise InvalidInputError(
-            f"solver {name!r} needs the package(s) {', '.join(missing)}; install them with "
-            f"`pip install {' '.join(missing)}`"
+            f"solver {name!r} needs the package(s) {', '.join(missing)}, which are not "
+            f"installed; install them with `{how}`"
         )
     return info
 

@@ -107,7 +107,8 @@ class Sdp(Solver):
     population_based = False
     accepts_warm_start = False
     handles_user_constraints = True
-    requires = ("cvxpy",)
+    requires = ("cvxpy", "clarabel")
+    extra = "sdp"
     STATE = ("chosen", "relaxed", "X", "counts", "F", "CV")
     INT_STATE = ("chosen", "counts")
 

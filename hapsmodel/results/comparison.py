@@ -73,7 +73,7 @@ same configuration, equal to it under the method's objective)."""
 SOLVER_METRICS: tuple[str, ...] = ("hypervolume", "n_evaluations", "wall_time_s")
 """Figures per solver."""
 
-PYMOO_INSTALL = "pip install pymoo"
+PYMOO_INSTALL = 'pip install "hapsmodel[baselines]"'
 NADIR_FACTOR = 1.1
 """The hypervolume's reference PEB over the fronts' nadir when the satellites alone have none."""
 

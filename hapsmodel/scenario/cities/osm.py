@@ -135,7 +135,7 @@ def _scan_osm(path: Path, storey_height_m: float, default_height_m: float) -> _O
         import osmium
     except ImportError:
         raise InvalidInputError(
-            "reading OSM files needs pyosmium; install it with `pip install osmium`"
+            'reading OSM files needs pyosmium; install it with `pip install "hapsmodel[osm]"`'
         ) from None
     scan = _OsmScan()
     processor = (
