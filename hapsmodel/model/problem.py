@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hapsmodel.display import html_table
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.executor import Executor
 from hapsmodel.gnss import geodesy
@@ -129,9 +130,18 @@ class PlacementProblem:
             f"problem.replace({name}=...)"
         )
 
+    def _facts(self) -> list[tuple[str, str]]:
+        rx = f"{self.receivers.n} ROI receivers x {len(self.snapshot_indices)} snapshots"
+        return [("settings", self.settings.describe()), ("size", rx),
+                ("constraints", ", ".join(self.constraints.names))]  # fmt: skip
+
     def __repr__(self) -> str:
-        name = self.scenario.metadata.get("name", "scenario")
+        name = str(self.scenario.metadata.get("name", "scenario"))
         return f"PlacementProblem({name!r}, {self.settings.describe()})"
+
+    def _repr_html_(self) -> str:
+        name = str(self.scenario.metadata.get("name", "scenario"))
+        return html_table("PlacementProblem", name, self._facts())
 
     @classmethod
     def from_settings(

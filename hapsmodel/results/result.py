@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hapsmodel.display import html_table, short_repr
 from hapsmodel.exceptions import DataFileError, InvalidInputError
 from hapsmodel.files.hdf5 import file_sha256
 from hapsmodel.files.result_file import (
@@ -163,6 +164,26 @@ class Result:
     def __post_init__(self) -> None:
         one_of("status", self.status, RESULT_STATUSES)
 
+    def _facts(self) -> list[tuple[str, str]]:
+        counts = np.asarray(self.counts)
+        span = f"{counts.min()}..{counts.max()} HAPS" if counts.size else "empty"
+        facts = [
+            ("status", self.status),
+            ("Pareto set", f"{counts.size} members, {span}"),
+            ("evaluations", f"{self.n_evaluations} evaluations"),
+        ]
+        if self.elite is not None:
+            verdict = "meets tau" if self.elite.meets_threshold else "above tau"
+            facts.insert(2, ("elite", f"elite {self.elite.count} HAPS "
+                                      f"{self.elite.objective_m:.3f} m ({verdict})"))  # fmt: skip
+        return facts
+
+    def __repr__(self) -> str:
+        return short_repr("Result", self.solver, self._facts())
+
+    def _repr_html_(self) -> str:
+        return html_table("Result", self.solver, self._facts())
+
     @property
     def feasible(self) -> NDArray[np.bool_]:
         """Which Pareto members satisfy every constraint."""
@@ -295,6 +316,20 @@ class ResultFile:
     center_lla: tuple[float, float, float] | None = None
     satellites_alone_peb_m: float | None = None
     satellites_alone_m: float | None = None
+
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("status", f"{self.status}, step {self.generation} of {self.generations}"),
+            ("solvers", ", ".join(self.solvers)),
+            ("scenario", self.scenario_file),
+            ("problem", self.settings.describe()),
+        ]
+
+    def __repr__(self) -> str:
+        return short_repr("ResultFile", self.path, self._facts())
+
+    def _repr_html_(self) -> str:
+        return html_table("ResultFile", self.path, self._facts())
 
     def checkpoint(self) -> Checkpoint:
         """The run as :func:`hapsmodel.solvers.run` continues it (the solver states read from

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hapsmodel.display import html_table, short_repr
 from hapsmodel.files.scenario_file import read_scenario_fields, write_scenario
 from hapsmodel.files.scenario_schema import generated_receiver_ids
 from hapsmodel.gnss.ranging import ErrorPreset
@@ -136,6 +137,24 @@ class Scenario:
     def n_receivers(self) -> int:
         """Number of street receivers N."""
         return int(self.receivers_lla.shape[0])
+
+    def _facts(self) -> list[tuple[str, str]]:
+        lat, lon, _ = self.center_lla
+        systems = sorted(set(self.sat_systems))
+        return [
+            ("receivers", f"{self.n_receivers} receivers, {int(self.roi.sum())} in the ROI"),
+            ("epochs", f"{self.epochs_unix_s.size} epochs"),
+            ("satellites", f"{len(self.sat_names)} satellites ({'+'.join(systems)})"),
+            ("centre", f"centre {abs(lat):.6f} {'N' if lat >= 0 else 'S'} "
+                       f"{abs(lon):.6f} {'E' if lon >= 0 else 'W'}"),
+            ("errors", f"{self.errors.name} errors"),
+        ]  # fmt: skip
+
+    def __repr__(self) -> str:
+        return short_repr("Scenario", str(self.metadata.get("name", "scenario")), self._facts())
+
+    def _repr_html_(self) -> str:
+        return html_table("Scenario", str(self.metadata.get("name", "scenario")), self._facts())
 
     @property
     def roi_indices(self) -> NDArray[np.int64]:
