@@ -52,9 +52,23 @@ _SEED_MAX = 2**63 - 1
 
 
 def check_seed(seed: Any) -> int:
-    """The seed as a non-negative 64-bit integer, or an InvalidInputError saying so."""
+    """The seed as a non-negative 64-bit integer, or an InvalidInputError saying so.
+
+    An int is taken as it is. A ``numpy.random.Generator``, a ``numpy.random.SeedSequence`` or
+    None (fresh entropy) is drawn once into such an integer, which is what the run records:
+    the run can be repeated with it.
+    """
+    if seed is None:
+        seed = np.random.SeedSequence()
+    if isinstance(seed, np.random.SeedSequence):
+        return int(seed.generate_state(1, np.uint64)[0]) & _SEED_MAX
+    if isinstance(seed, np.random.Generator):
+        return int(seed.integers(0, _SEED_MAX, endpoint=True))
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise InvalidInputError(f"seed must be a whole number in 0..2**63-1, got {seed!r}")
+        raise InvalidInputError(
+            "seed must be a whole number in 0..2**63-1, a numpy Generator or SeedSequence, or "
+            f"None, got {seed!r}"
+        )
     if not 0 <= int(seed) <= _SEED_MAX:
         raise InvalidInputError(f"seed must lie in 0..2**63-1, got {seed}")
     return int(seed)
@@ -67,7 +81,9 @@ class SolverOptions:
     Attributes
     ----------
     seed : int
-        Seed of the solver's random numbers (and of the run's shared first population).
+        Seed of the solver's random numbers (and of the run's shared first population); a
+        numpy Generator, SeedSequence or None given here is drawn once into the int recorded
+        (:func:`check_seed`).
     max_evaluations : int or None
         Evaluation budget: the run loop stops the solver after the step that reaches it.
         None: the solver's own stopping rule only (e.g. its number of generations).
@@ -77,7 +93,7 @@ class SolverOptions:
     max_evaluations: int | None = None
 
     def __post_init__(self) -> None:
-        check_seed(self.seed)
+        object.__setattr__(self, "seed", check_seed(self.seed))
         budget = self.max_evaluations
         if budget is not None and (isinstance(budget, bool) or int(budget) < 1):
             raise InvalidInputError(f"max_evaluations must be >= 1 (or None), got {budget}")

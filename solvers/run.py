@@ -51,6 +51,7 @@ from hapsmodel.solvers.base import (
     Solver,
     SolverOptions,
     ThrottledSave,
+    check_seed,
     real_number,
     whole_number,
 )
@@ -111,6 +112,8 @@ def solver_options(
         raise InvalidInputError(f"solver(s) named twice: {', '.join(duplicated)}")
     infos = {name: solver_info(name) for name in names}
     per_solver = isinstance(options, Mapping) and bool(options) and set(options) <= set(names)
+    if not per_solver and isinstance(options, Mapping) and "seed" in options:
+        options = {**options, "seed": check_seed(options["seed"])}  # drawn once, shared
     if not per_solver:
         _check_common(_values(options or {}), infos)
     out: dict[str, SolverOptions] = {}

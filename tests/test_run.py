@@ -317,3 +317,24 @@ def test_solvers_accept_plain_base_options(problem: PlacementProblem) -> None:
     for info in available_solvers():
         solver = info.cls(search, SolverOptions(seed=3))
         assert isinstance(solver.options, info.cls.Options) and solver.options.seed == 3
+
+
+def test_a_seed_may_be_a_generator_a_seed_sequence_or_none_and_is_recorded() -> None:
+    """Each is drawn once into the int the run records; that int repeats the run, and every
+    solver of a run shares it."""
+    problem = ContinuousProblem(lambda x: np.column_stack([x[:, 0], 1 - x[:, 0]]), [0, 0], [1, 1])
+    seq_seed = int(np.random.SeedSequence(7).generate_state(1, np.uint64)[0]) & (2**63 - 1)
+    for given, expected in ((np.random.SeedSequence(7), seq_seed),
+                            (np.random.default_rng(5), None), (None, None)):  # fmt: skip
+        results = run(problem, ["asdnsga2", "nsga3"], {**SMALL, "seed": given})
+        seeds = {r.options["seed"] for r in results.values()}
+        assert len(seeds) == 1  # drawn once, shared by the solvers
+        (seed,) = seeds
+        assert isinstance(seed, int) and 0 <= seed < 2**63
+        assert expected is None or seed == expected
+        again = run(problem, ["asdnsga2", "nsga3"], {**SMALL, "seed": seed})
+        for name in results:
+            assert np.array_equal(results[name].F, again[name].F)
+    from hapsmodel.solvers.base import check_seed
+
+    assert check_seed(np.random.default_rng(5)) == check_seed(np.random.default_rng(5))
