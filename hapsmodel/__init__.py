@@ -14,7 +14,9 @@ The stable public surface is re-exported here; the folders show the layers
   :meth:`Result.load`, :func:`read_results`)
 """
 
+import importlib
 from pathlib import Path
+from typing import Any
 
 from hapsmodel._layout import map_source_solvers
 
@@ -28,18 +30,54 @@ from hapsmodel.exceptions import (  # noqa: E402
     HapsmodelError,
     InvalidInputError,
 )
-from hapsmodel.gnss import geodesy, orbits, peb, ranging  # noqa: E402
-from hapsmodel.model.constraints import constraint_set as constraints  # noqa: E402
-from hapsmodel.model.day import DayComparison, DayStatistics, day_comparison, day_statistics  # noqa: E402
-from hapsmodel.model.grid import CandidateGrid  # noqa: E402
-from hapsmodel.model.objective.data import ObjectiveData  # noqa: E402
-from hapsmodel.model.objective.robust import Drift, ObjectiveSpec  # noqa: E402
-from hapsmodel.model.population import Elite, Evaluation, Population  # noqa: E402
-from hapsmodel.model.problem import PlacementProblem  # noqa: E402
-from hapsmodel.model.problem_settings import ProblemSettings  # noqa: E402
-from hapsmodel.results.result import Configuration, Result, ResultFile, read_results  # noqa: E402
-from hapsmodel.scenario.scenario import Scenario, Settings  # noqa: E402
-from hapsmodel.solvers import available_solvers, run, solve  # noqa: E402
+
+_PUBLIC: dict[str, tuple[str, str | None]] = {
+    "CandidateGrid": ("hapsmodel.model.grid", "CandidateGrid"),
+    "Configuration": ("hapsmodel.results.result", "Configuration"),
+    "DayComparison": ("hapsmodel.model.day", "DayComparison"),
+    "DayStatistics": ("hapsmodel.model.day", "DayStatistics"),
+    "Drift": ("hapsmodel.model.objective.robust", "Drift"),
+    "Elite": ("hapsmodel.model.population", "Elite"),
+    "Evaluation": ("hapsmodel.model.population", "Evaluation"),
+    "ObjectiveData": ("hapsmodel.model.objective.data", "ObjectiveData"),
+    "ObjectiveSpec": ("hapsmodel.model.objective.robust", "ObjectiveSpec"),
+    "PlacementProblem": ("hapsmodel.model.problem", "PlacementProblem"),
+    "Population": ("hapsmodel.model.population", "Population"),
+    "ProblemSettings": ("hapsmodel.model.problem_settings", "ProblemSettings"),
+    "Result": ("hapsmodel.results.result", "Result"),
+    "ResultFile": ("hapsmodel.results.result", "ResultFile"),
+    "Scenario": ("hapsmodel.scenario.scenario", "Scenario"),
+    "Settings": ("hapsmodel.scenario.scenario", "Settings"),
+    "available_solvers": ("hapsmodel.solvers", "available_solvers"),
+    "constraints": ("hapsmodel.model.constraints.constraint_set", None),
+    "day_comparison": ("hapsmodel.model.day", "day_comparison"),
+    "day_statistics": ("hapsmodel.model.day", "day_statistics"),
+    "geodesy": ("hapsmodel.gnss.geodesy", None),
+    "orbits": ("hapsmodel.gnss.orbits", None),
+    "peb": ("hapsmodel.gnss.peb", None),
+    "ranging": ("hapsmodel.gnss.ranging", None),
+    "read_results": ("hapsmodel.results.result", "read_results"),
+    "run": ("hapsmodel.solvers", "run"),
+    "solve": ("hapsmodel.solvers", "solve"),
+}
+"""The public names, each imported from its module on first use: ``import hapsmodel`` (and
+so every command that needs no kernel) stays light; ``hm.X`` and ``from hapsmodel import X``
+work as for names defined here."""
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'hapsmodel' has no attribute {name!r}")
+    module_name, attribute = _PUBLIC[name]
+    module = importlib.import_module(module_name)
+    value = module if attribute is None else getattr(module, attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_PUBLIC})
+
 
 __all__ = [
     "CandidateGrid",

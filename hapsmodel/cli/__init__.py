@@ -9,24 +9,48 @@ stderr and exit code 2, never a traceback.
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
 
 from hapsmodel._version import __version__
-from hapsmodel.cli.build import build
-from hapsmodel.cli.compare import compare
-from hapsmodel.cli.evaluate import evaluate
-from hapsmodel.cli.export import export
-from hapsmodel.cli.info import info
-from hapsmodel.cli.report import report
-from hapsmodel.cli.solve import solve
 from hapsmodel.exceptions import HapsmodelError
 
-__all__ = ["cli", "main"]
+__all__ = ["COMMANDS", "cli", "main"]
+
+COMMANDS: dict[str, str] = {
+    "build": "Build a scenario file from a TOML spec and/or options.",
+    "info": "Summarize a scenario or a result file (the plan first).",
+    "evaluate": "Average PEB, day statistics and constraints of a configuration.",
+    "solve": "Search how many HAPS to fly and where.",
+    "compare": "Compare solvers over scenarios, problem settings and seeds.",
+    "report": "Figures, report.md and report.html of runs.",
+    "export": "Export a plan for GIS tools (GeoJSON, KML, CZML, CSV).",
+}
+"""Every command (module ``hapsmodel.cli.NAME``, function ``NAME``) and its line in
+``hapsmodel --help``. A command's module is imported only when the command runs (or shows its
+own help), so ``hapsmodel --version`` and ``--help`` start without the numerical stack."""
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """A group whose commands are imported on first use."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in COMMANDS:
+            return None
+        module = importlib.import_module(f"hapsmodel.cli.{cmd_name}")
+        return getattr(module, cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        with formatter.section("Commands"):
+            formatter.write_dl(list(COMMANDS.items()))
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="hapsmodel")
 def cli() -> None:
     """Plan High-Altitude Platform Stations (HAPS) that cut the GNSS position error bound
@@ -36,10 +60,6 @@ def cli() -> None:
     solve for how many HAPS to fly and where, evaluate configurations over a day, and compare
     solvers over scenarios, error presets and seeds; report runs as figures and pages.
     """
-
-
-for _command in (build, info, evaluate, solve, compare, report, export):
-    cli.add_command(_command)
 
 
 def main(argv: list[str] | None = None) -> None:
