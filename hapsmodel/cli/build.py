@@ -13,6 +13,7 @@ from hapsmodel.cli.common import (
     check_not_input,
     check_output,
     check_writable_folder,
+    echo_summary,
     executor_from_options,
     executor_options,
     stderr_console,
@@ -225,6 +226,7 @@ def _run_build(
     overwrite: bool,
     options: dict,
     executor_args: tuple[int | None, str | None],
+    as_json: bool = False,
 ) -> None:
     """Check everything, start the executor, build, write atomically, print the summary."""
     spec = _spec_from(spec_file, dict(options))
@@ -238,8 +240,8 @@ def _run_build(
     ):
         scenario = _build_with_progress(spec, checkpoint, executor)
         scenario.save(output)
-    click.echo(f"wrote {output}")
-    click.echo(format_scenario_summary(scenario_summary(scenario)))
+    click.echo(f"wrote {output}", err=as_json)
+    echo_summary(scenario_summary(scenario), as_json, format_scenario_summary)
 
 
 @click.command()
@@ -252,12 +254,14 @@ def _run_build(
     help="Scenario file to write (.h5).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 @_with_build_options
 @executor_options
 def build(
     spec_file: str | None,
     output: str,
     overwrite: bool,
+    as_json: bool,
     workers: int | None,
     scheduler: str | None,
     **options: object,
@@ -271,4 +275,4 @@ def build(
     --workers / --scheduler spread the skyline-mask ray tracing over a Dask cluster; the file
     is the same as without them.
     """
-    _run_build(spec_file, Path(output), overwrite, options, (workers, scheduler))
+    _run_build(spec_file, Path(output), overwrite, options, (workers, scheduler), as_json)

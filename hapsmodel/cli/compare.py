@@ -321,8 +321,9 @@ def _print_cells(matrix: _Matrix, folder: Path, finished: int) -> None:
     is_flag=True,
     help="Check the inputs and options and print the cells; run nothing, write nothing.",
 )
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @executor_options
-def compare(scenario_files: tuple[str, ...], output: str, **given: Any) -> None:
+def compare(scenario_files: tuple[str, ...], output: str, as_json: bool, **given: Any) -> None:
     """Compare solvers over scenarios, problem settings, thresholds and seeds.
 
     Every cell - scenario x settings x solver x dth x seed - is one run, where the settings
@@ -348,12 +349,13 @@ def compare(scenario_files: tuple[str, ...], output: str, **given: Any) -> None:
         with exclusive_locks([folder / "summary.csv"]):
             summary = comparison_summary(_execute(matrix, executor))
             csv_path, md_path = write_summary(folder, summary)
-    click.echo(format_summary_markdown(summary))
     cells = summary["cells"]
+    click.echo(json.dumps(summary, indent=2) if as_json else format_summary_markdown(summary))
     click.echo(
         f"{cells['total']} cells: {finished} already finished (skipped), "
         f"{cells['total'] - finished - cells['failed']} run now, {cells['failed']} failed; "
-        f"wrote {csv_path} and {md_path}"
+        f"wrote {csv_path} and {md_path}",
+        err=as_json,
     )
     if cells["failed"]:
         raise HapsmodelError(

@@ -6,7 +6,9 @@ checks the scenario, checks the output before any work, and prints what it wrote
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -17,6 +19,8 @@ from hapsmodel.exports import (
     format_for,
     write_export,
 )
+from hapsmodel.exports.plan import ExportPlan
+from hapsmodel.results.plan import latitude_text, longitude_text
 from hapsmodel.results.result import read_results
 from hapsmodel.results.scenario_match import check_scenario_sha, find_scenario
 from hapsmodel.scenario.scenario import Scenario
@@ -61,6 +65,7 @@ __all__ = ["export"]
     help="Output file (default <result stem><suffix of the format> in the current folder).",
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def export(
     result_file: str,
     fmt: str | None,
@@ -71,6 +76,7 @@ def export(
     force: bool,
     output: str | None,
     overwrite: bool,
+    as_json: bool,
 ) -> None:
     """Export HAPS positions, ROI receivers coloured by PEB and the region center for QGIS
     (geojson), Google Earth (kml), Cesium (czml) or a spreadsheet (csv)."""
@@ -88,6 +94,9 @@ def export(
         click.echo(f"warning: {warning}", err=True)
     plan = build_plan(run, Scenario.load(scenario_path), solver, counts, all_counts)
     write_export(plan, out, fmt)
+    if as_json:
+        click.echo(json.dumps(_written(plan, out, fmt), indent=2))
+        return
     shown = ", ".join(
         f"{c.configuration.count} HAPS{' (elite)' if c.elite else ''} "
         f"{c.configuration.avg_peb_m:.3f} m"
@@ -97,3 +106,30 @@ def export(
         f"wrote {out} ({fmt}): {plan.solver} {shown}; {len(plan.receiver_ids)} ROI receivers "
         "and the region center"
     )
+
+
+def _written(plan: ExportPlan, out: Path, fmt: str) -> dict[str, Any]:
+    """What ``--json`` prints: the file, and each exported member's HAPS as a planner reads
+    them."""
+    return {
+        "kind": "export",
+        "file": str(out),
+        "format": fmt,
+        "solver": plan.solver,
+        "receivers": len(plan.receiver_ids),
+        "members": [
+            {
+                "member_index": c.member_index,
+                "count": c.configuration.count,
+                "elite": c.elite,
+                "avg_peb_m": c.configuration.avg_peb_m,
+                "haps": [
+                    {"lat": latitude_text(lat), "lon": longitude_text(lon), "lat_deg": lat,
+                     "lon_deg": lon, "alt_m": alt}
+                    for lat, lon, alt in zip(c.lat_deg.tolist(), c.lon_deg.tolist(),
+                                             c.configuration.alt_m.tolist(), strict=True)
+                ],
+            }
+            for c in plan.configurations
+        ],
+    }  # fmt: skip

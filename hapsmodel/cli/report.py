@@ -3,6 +3,7 @@ files and comparison folders (:func:`hapsmodel.reporting.make_report`)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
@@ -40,20 +41,31 @@ def _counts(_ctx: click.Context, _param: click.Parameter, value: str | None) -> 
 @click.option("--counts", callback=_counts, metavar="N,N",
               help="HAPS counts of the convergence and day figures (default: the fewest, the "
               "elite's and the most on the fronts).")  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 def report(
     inputs: tuple[str, ...],
     output: Path,
     scenario: Path | None,
     force: bool,
     counts: list[int] | None,
+    as_json: bool,
 ) -> None:
     """Write the figures, report.md and a self-contained report.html of result files
     (hapsmodel solve) and comparison folders (hapsmodel compare) into DIR."""
     outcome = make_report(list(inputs), output, scenario, force, counts)
     for warning in outcome.warnings:
         click.echo(f"warning: {warning}", err=True)
+    pngs = [p for p in outcome.files if p.suffix == ".png"]
+    if as_json:
+        click.echo(json.dumps({
+            "kind": "report",
+            "folder": str(outcome.folder),
+            "files": [str(p) for p in outcome.files],
+            "skipped": [{"file": s.file, "reason": s.reason} for s in outcome.skipped],
+            "warnings": list(outcome.warnings),
+        }, indent=2))  # fmt: skip
+        return
     for skipped in outcome.skipped:
         click.echo(f"skipped {skipped.file}: {skipped.reason}")
-    pngs = [p for p in outcome.files if p.suffix == ".png"]
     click.echo(f"wrote {len(pngs)} figures, {outcome.folder / 'report.md'} and "
                f"{outcome.folder / 'report.html'}")  # fmt: skip
