@@ -29,6 +29,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -47,19 +48,21 @@ _GOAL_S = 1.0  # start-up goal of a command that needs no kernel
 # --------------------------------------------------------------------------- subprocesses
 
 
-def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, subprocess.CompletedProcess]:
-    t0 = time.perf_counter()
+def _cpu_children() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _checked(cmd: list[str], env: dict[str, str], code: int = 0) -> tuple[float, float, str]:
+    """Wall and CPU seconds (user + system, the child's) of one run, and its stderr."""
+    cpu0, t0 = _cpu_children(), time.perf_counter()
     out = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, check=False)
-    return time.perf_counter() - t0, out
-
-
-def _checked(cmd: list[str], env: dict[str, str], code: int = 0) -> tuple[float, str]:
-    seconds, out = _run(cmd, env)
+    wall, cpu = time.perf_counter() - t0, _cpu_children() - cpu0
     if out.returncode != code:
         sys.exit(
             f"{' '.join(cmd)} exited {out.returncode} (expected {code}):\n{out.stderr[-2000:]}"
         )
-    return seconds, out.stderr
+    return wall, cpu, out.stderr
 
 
 def _env(cache_dir: Path) -> dict[str, str]:
@@ -87,10 +90,12 @@ def startup(runs: int, env: dict[str, str]) -> dict[str, float]:
     medians = {}
     print(f"start-up, median of {runs} fresh process(es) (goal < {_GOAL_S:.0f} s without kernels):")
     for label, cmd, code in commands:
-        times = [_checked(cmd, env, code)[0] for _ in range(runs)]
+        measured = [_checked(cmd, env, code)[:2] for _ in range(runs)]
+        times = [wall for wall, _ in measured]
         medians[label] = statistics.median(times)
-        spread = f" (min {min(times):.3f}, max {max(times):.3f})" if runs > 1 else ""
-        print(f"  {label:<52} {medians[label]:7.3f} s{spread}")
+        cpu = statistics.median(c for _, c in measured)
+        spread = f", min {min(times):.3f}, max {max(times):.3f}" if runs > 1 else ""
+        print(f"  {label:<52} {medians[label]:7.3f} s (CPU {cpu:.3f} s{spread})")
     version = medians["python -m hapsmodel --version"]
     floor = medians["python -c pass (interpreter floor)"]
     print(f"ratio --version / interpreter floor : {version / floor:8.1f}x")
@@ -148,7 +153,7 @@ def _import_line(importer: str, package: str) -> str:
 
 def import_breakdown(env: dict[str, str], top: int) -> None:
     """One ``python -X importtime -m hapsmodel --version``, summarized."""
-    _, err = _checked([sys.executable, "-X", "importtime", "-m", "hapsmodel", "--version"], env)
+    *_, err = _checked([sys.executable, "-X", "importtime", "-m", "hapsmodel", "--version"], env)
     rows = _parse_importtime(err)
     total = sum(r["self"] for r in rows)
     own: dict[str, float] = defaultdict(float)
@@ -200,11 +205,11 @@ def _child(out_path: str, argv: list[str]) -> None:
         hits, misses = sum(self._cache_hits.values()), sum(self._cache_misses.values())
         frame = {"children": 0.0, "name": name}
         stack.append(frame)
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         try:
             return original(self, sig)
         finally:
-            seconds = time.perf_counter() - t0
+            seconds, cpu = time.perf_counter() - t0, time.process_time() - cpu0
             stack.pop()
             if stack:
                 stack[-1]["children"] += seconds
@@ -218,7 +223,7 @@ def _child(out_path: str, argv: list[str]) -> None:
                 code = self.py_func.__code__
                 records.append({
                     "name": name, "sig": str(tuple(args)), "outcome": outcome,
-                    "incl": seconds, "excl": seconds - frame["children"],
+                    "incl": seconds, "excl": seconds - frame["children"], "cpu": cpu,
                     "llvm": metadata.get("timers", {}).get("llvm_lock", 0.0),
                     "parent": stack[-1]["name"] if stack else None,
                     "root": stack[0]["name"] if stack else None,
@@ -282,19 +287,20 @@ def _solve(
     for i in range(1 + warm_runs):
         report = tmp / f"profile_{label.split()[0]}_{i}.json"
         full = [*cmd, str(report), "--", *argv] if profile else [*cmd, *argv]
-        seconds, _ = _checked(full, env)
-        runs.append((seconds, json.loads(report.read_text()) if profile else None))
-    cold_s, cold = runs[0]
-    warm_s = statistics.median(s for s, _ in runs[1:])
+        seconds, cpu, _ = _checked(full, env)
+        runs.append((seconds, cpu, json.loads(report.read_text()) if profile else None))
+    cold_s, cold_cpu, cold = runs[0]
+    warm_s = statistics.median(s for s, _, _ in runs[1:])
+    warm_cpu = statistics.median(c for _, c, _ in runs[1:])
     n_cached = sum(1 for _ in cache.rglob("*.nbi"))
     size_mb = sum(p.stat().st_size for p in cache.rglob("*") if p.is_file()) / 1e6
     print(f"{label}: hapsmodel {' '.join(argv[:2])} {' '.join(solve_args)}".rstrip())
-    print(f"  cold (empty NUMBA_CACHE_DIR)  : {cold_s:7.2f} s")
-    print(f"  warm (median of {warm_runs})          : {warm_s:7.2f} s")
+    print(f"  cold (empty NUMBA_CACHE_DIR)  : {cold_s:7.2f} s (CPU {cold_cpu:.2f} s)")
+    print(f"  warm (median of {warm_runs})          : {warm_s:7.2f} s (CPU {warm_cpu:.2f} s)")
     print(f"  first-run extra (cold - warm) : {cold_s - warm_s:7.2f} s")
     print(f"  cache: {n_cached} index files, {size_mb:.1f} MB")
     print(f"  cold / warm: {cold_s / warm_s:.2f}x (goal <= 2x)")
-    return {"cold_s": cold_s, "warm_s": warm_s, "cold": cold, "warm": runs[-1][1]}
+    return {"cold_s": cold_s, "warm_s": warm_s, "cold": cold, "warm": runs[-1][2]}
 
 
 def _short(name: str) -> str:
@@ -321,12 +327,13 @@ def profile_report(result: dict[str, Any], top: int) -> None:
     cold, warm = result["cold"], result["warm"]
     recs = cold["records"]
     compile_s = sum(r["incl"] for r in recs if r["parent"] is None)
+    compile_cpu = sum(r["cpu"] for r in recs if r["parent"] is None)
     rest = cold["main_s"] - compile_s
     print(
         f"  cold run: {result['cold_s']:.2f} s = interpreter + driver "
         f"{result['cold_s'] - cold['child_s']:.2f} s + import hapsmodel.cli "
-        f"{cold['import_s']:.2f} s + numba compile {compile_s:.2f} s + the rest "
-        f"(scenario, solve, files) {rest:.2f} s"
+        f"{cold['import_s']:.2f} s + numba compile {compile_s:.2f} s (CPU {compile_cpu:.2f} s) "
+        f"+ the rest (scenario, solve, files) {rest:.2f} s"
     )
     load_s = sum(r["incl"] for r in warm["records"] if r["parent"] is None)
     print(
@@ -471,6 +478,8 @@ def main() -> None:
         f"python {sys.version.split()[0]}, numba {numba.__version__}, {os.cpu_count()} CPUs, "
         f"numba threads {numba.config.NUMBA_NUM_THREADS}"
     )
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (above ~0.5: other processes share "
+          "the CPUs and the wall times below grow; the CPU times grow less)")  # fmt: skip
     t_all = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as name:
         tmp = Path(name)
@@ -485,7 +494,10 @@ def main() -> None:
             result = _solve(label, solve_args, tmp, args.warm_runs, args.profile)
             if args.profile:
                 profile_report(result, args.top)
-    print(f"benchmark wall time: {time.perf_counter() - t_all:.1f} s")
+    print(
+        f"benchmark wall time: {time.perf_counter() - t_all:.1f} s; load average at the end "
+        f"{os.getloadavg()[0]:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -254,9 +254,13 @@ def test_page_loads_in_chromium(runs: dict[str, Path], browser, width: int, heig
     severe = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
     assert severe == []
     sizes = browser.execute_script(
-        "return Array.from(document.images).map(i => [i.complete, i.naturalWidth]);"
+        "return Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.width]);"
     )
-    assert len(sizes) == len(FIGURE_FILES) and all(done and w > 0 for done, w in sizes)
+    assert len(sizes) == len(FIGURE_FILES) and all(done and w > 0 for done, w, _ in sizes)
+    if width < 700:  # a phone: every figure at its own pixel size, its labels readable
+        assert all(shown == natural for _, natural, shown in sizes), sizes
+    else:  # a laptop: no figure wider than the page
+        assert all(shown <= min(natural, width) for _, natural, shown in sizes), sizes
     # nothing wider than the screen: images shrink, wide tables scroll in their own box
     page_width = browser.execute_script("return document.documentElement.scrollWidth")
     view_width = browser.execute_script("return window.innerWidth")

@@ -1,6 +1,8 @@
 """``report.html`` from the text of ``report.md``: one self-contained page (images embedded as
 base64 PNGs, inline CSS, no scripts, no external resources) that reads on a phone and on a
-laptop screen (viewport meta tag, images at most the page's width, wide tables scroll).
+laptop screen (viewport meta tag, images at most the page's width, wide tables scroll; on a
+phone-width screen the figures keep their own pixel size, so their labels stay readable, and
+scroll sideways in their own box).
 
 Only the Markdown :mod:`hapsmodel.reporting.markdown` writes is understood: ``#`` headings,
 image lines ``![alt](file)``, tables, ``* `` bullets, paragraphs, ``**bold**`` and
@@ -20,6 +22,8 @@ _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; margin: 0 auto;
        padding: 0.8em; max-width: 1100px; line-height: 1.45; color: #222; }
 img { max-width: 100%; height: auto; display: block; margin: 0.5em 0; }
+.figure { overflow-x: auto; }
+@media (max-width: 700px) { .figure img { max-width: none; width: auto; } }
 .table { overflow-x: auto; margin: 0.6em 0; }
 table { border-collapse: collapse; font-size: 0.85em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.5em; text-align: right; white-space: nowrap; }
@@ -53,7 +57,8 @@ def _table(lines: list[str]) -> str:
 
 def _image(alt: str, file: str, images: Mapping[str, bytes]) -> str:
     data = base64.b64encode(images[file]).decode("ascii")
-    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+    image = f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+    return f'<div class="figure">{image}</div>'
 
 
 def _blocks(markdown: str) -> list[list[str]]:
