@@ -60,3 +60,22 @@ def test_every_public_name_resolves_on_first_use() -> None:
     assert set(hm.__all__) <= set(dir(hm))
     with pytest.raises(AttributeError, match="no attribute 'nosuch'"):
         _ = hm.nosuch  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("command", ["solve", "compare", "evaluate", "info", "export", "report"])
+def test_a_commands_help_needs_no_numerical_stack(command: str) -> None:
+    assert _heavy_after(RUN_CLI.format(args=f"[{command!r}, '--help']")) == ""
+
+
+def test_the_default_solvers_of_the_help_are_the_run_loops() -> None:
+    from hapsmodel.cli.solve import DEFAULT_SOLVERS_TEXT
+    from hapsmodel.solvers.run import DEFAULT_SOLVERS
+
+    assert DEFAULT_SOLVERS_TEXT == ", ".join(DEFAULT_SOLVERS)
+
+
+def test_the_export_formats_of_the_help_are_the_writers() -> None:
+    from hapsmodel.cli.export import FORMAT_NAMES
+    from hapsmodel.exports import FORMATS
+
+    assert FORMAT_NAMES == tuple(FORMATS)

@@ -116,11 +116,11 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def test_the_walk_sees_the_package() -> None:
-    assert {"hapsmodel.model.problem", "hapsmodel.solvers.run", "hapsmodel.cli.solve"} <= set(
+    assert {"hapsmodel.model.problem", "hapsmodel.solvers.run", "hapsmodel.cli.solve_run"} <= set(
         MODULES
     )
     assert "hapsmodel.model.problem" in GRAPH["hapsmodel.solvers.search"]
-    assert "hapsmodel.solvers.run" in GRAPH["hapsmodel.cli.solve"]
+    assert "hapsmodel.solvers.run" in GRAPH["hapsmodel.cli.solve_run"]
 
 
 def test_the_cycle_finder_finds_cycles() -> None:

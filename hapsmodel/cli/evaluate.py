@@ -9,10 +9,6 @@ import click
 
 from hapsmodel.cli.common import echo_summary
 from hapsmodel.cli.problem_options import setting_options, settings_given
-from hapsmodel.model.objective.robust import Drift
-from hapsmodel.model.problem_settings import ProblemSettings
-from hapsmodel.results.summaries import evaluation_report, format_evaluation
-from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["evaluate"]
 
@@ -71,6 +67,14 @@ def evaluate(
 
     Without --haps it reports the satellites alone.
     """
+    # imported here, so `hapsmodel evaluate --help` starts without the numerical stack
+
+    # imported here, so `hapsmodel evaluate --help` starts without the numerical stack
+    from hapsmodel.model.objective.robust import Drift
+    from hapsmodel.model.problem_settings import ProblemSettings
+    from hapsmodel.results.summaries import evaluation_report, format_evaluation
+    from hapsmodel.scenario.scenario import Scenario
+
     settings = ProblemSettings(**settings_given(given))
     drift = None if drift_m is None else Drift(drift_m, drift_vertical_m)
     scenario = Scenario.load(Path(scenario_file))

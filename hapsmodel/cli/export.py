@@ -8,24 +8,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from hapsmodel.cli.common import check_output, check_writable_folder
-from hapsmodel.exports import (
-    FORMATS,
-    build_plan,
-    format_for,
-    write_export,
-)
-from hapsmodel.exports.plan import ExportPlan
-from hapsmodel.results.plan import latitude_text, longitude_text
-from hapsmodel.results.result import read_results
-from hapsmodel.results.scenario_match import check_scenario_sha, find_scenario
-from hapsmodel.scenario.scenario import Scenario
 
-__all__ = ["export"]
+if TYPE_CHECKING:
+    from hapsmodel.exports.plan import ExportPlan
+
+__all__ = ["FORMAT_NAMES", "export"]
+
+FORMAT_NAMES = ("geojson", "kml", "czml", "csv")
+"""The formats ``--format`` offers (:data:`hapsmodel.exports.FORMATS`, kept equal by a test)."""
 
 
 @click.command()
@@ -33,7 +28,7 @@ __all__ = ["export"]
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice(list(FORMATS)),
+    type=click.Choice(FORMAT_NAMES),
     help="Output format (default: from the output's suffix).",
 )
 @click.option(
@@ -81,6 +76,12 @@ def export(
     """Export HAPS positions, ROI receivers coloured by PEB and the region center for QGIS
     (geojson), Google Earth (kml), Cesium (czml) or a spreadsheet (csv)."""
     result_path = Path(result_file)
+    # imported here, so `hapsmodel export --help` starts without the numerical stack
+    from hapsmodel.exports import FORMATS, build_plan, format_for, write_export
+    from hapsmodel.results.result import read_results
+    from hapsmodel.results.scenario_match import check_scenario_sha, find_scenario
+    from hapsmodel.scenario.scenario import Scenario
+
     fmt = format_for(fmt, output)
     out = Path(output) if output else Path.cwd() / f"{result_path.stem}{FORMATS[fmt][0]}"
     run = read_results(result_path)
@@ -111,6 +112,8 @@ def export(
 def _written(plan: ExportPlan, out: Path, fmt: str) -> dict[str, Any]:
     """What ``--json`` prints: the file, and each exported member's HAPS as a planner reads
     them."""
+    from hapsmodel.results.plan import latitude_text, longitude_text
+
     return {
         "kind": "export",
         "file": str(out),

@@ -8,17 +8,6 @@ import click
 
 from hapsmodel.cli.common import echo_summary
 from hapsmodel.exceptions import DataFileError
-from hapsmodel.files.hdf5 import read_kind
-from hapsmodel.files.result_file import RESULT_KIND
-from hapsmodel.files.scenario_file import SCENARIO_KIND
-from hapsmodel.results.result import read_results
-from hapsmodel.results.summaries import (
-    format_result_summary,
-    format_scenario_summary,
-    result_summary,
-    scenario_summary,
-)
-from hapsmodel.scenario.scenario import Scenario
 
 __all__ = ["info"]
 
@@ -28,6 +17,19 @@ __all__ = ["info"]
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def info(file: str, as_json: bool) -> None:
     """Summarize a scenario (or result) file."""
+    # imported here, so `hapsmodel info --help` starts without the numerical stack
+    from hapsmodel.files.hdf5 import read_kind
+    from hapsmodel.files.result_file import RESULT_KIND
+    from hapsmodel.files.scenario_file import SCENARIO_KIND
+    from hapsmodel.results.result import read_results
+    from hapsmodel.results.summaries import (
+        format_result_summary,
+        format_scenario_summary,
+        result_summary,
+        scenario_summary,
+    )
+    from hapsmodel.scenario.scenario import Scenario
+
     path = Path(file)
     kind = read_kind(path)
     if kind == RESULT_KIND:

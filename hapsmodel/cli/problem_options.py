@@ -11,13 +11,14 @@ spells the settings out one by one.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from hapsmodel.model.objective.robust import ObjectiveSpec
-from hapsmodel.model.problem_settings import HAPS_AVAILABILITY, SNAPSHOT_RULES, ProblemSettings
-from hapsmodel.scenario.snapshots import HAPS_CLOCKS
+from hapsmodel.choices import HAPS_AVAILABILITY, HAPS_CLOCKS, SNAPSHOT_RULES
+
+if TYPE_CHECKING:
+    from hapsmodel.model.problem_settings import ProblemSettings
 
 __all__ = [
     "SETTING_FLAGS",
@@ -96,7 +97,11 @@ def flag_of(name: str) -> str:
 
 def setting_value(name: str, value: Any) -> Any:
     """A flag's value as the ProblemSettings field takes it (``--objective`` words parsed)."""
-    return ObjectiveSpec.parse(value) if name == "objective" else value
+    if name != "objective":
+        return value
+    from hapsmodel.model.objective.robust import ObjectiveSpec  # the numerical stack: lazily
+
+    return ObjectiveSpec.parse(value)
 
 
 def settings_given(given: dict[str, Any]) -> dict[str, Any]:
@@ -111,6 +116,8 @@ def settings_given(given: dict[str, Any]) -> dict[str, Any]:
 def settings_conflicts(recorded: ProblemSettings, given: dict[str, Any]) -> list[str]:
     """The settings among ``given`` (ProblemSettings fields) whose values differ from the
     ``recorded`` ones."""
+    from hapsmodel.model.problem_settings import ProblemSettings  # lazily, as above
+
     return [
         name
         for name, value in given.items()

@@ -9,7 +9,6 @@ from pathlib import Path
 import click
 
 from hapsmodel.exceptions import InvalidInputError
-from hapsmodel.reporting import make_report
 
 __all__ = ["report"]
 
@@ -52,6 +51,8 @@ def report(
 ) -> None:
     """Write the figures, report.md and a self-contained report.html of result files
     (hapsmodel solve) and comparison folders (hapsmodel compare) into DIR."""
+    from hapsmodel.reporting import make_report  # the numerical stack: only when it runs
+
     outcome = make_report(list(inputs), output, scenario, force, counts)
     for warning in outcome.warnings:
         click.echo(f"warning: {warning}", err=True)

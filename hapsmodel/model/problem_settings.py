@@ -21,19 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from hapsmodel.choices import HAPS_AVAILABILITY, HAPS_CLOCKS, SNAPSHOT_RULES
 from hapsmodel.exceptions import ErrorModelError, InvalidInputError
 from hapsmodel.gnss.ranging import ErrorPreset, preset
 from hapsmodel.model.objective.robust import ObjectiveSpec
-from hapsmodel.scenario.snapshots import HAPS_CLOCKS
 from hapsmodel.validation import one_of
 
-__all__ = ["HAPS_AVAILABILITY", "SNAPSHOT_RULES", "ProblemSettings"]
+__all__ = ["ProblemSettings"]
 
-HAPS_AVAILABILITY = ("center", "receiver")
-"""When a HAPS counts at a receiver: once it meets the mask at the centre, or at the receiver."""
-
-SNAPSHOT_RULES = ("worst", "all")
-"""Named snapshot choices: the scenario's worst snapshots, or every epoch of the day."""
 
 _OLD_FILE_DEFAULTS: dict[str, Any] = {
     # files written before the setting existed were made under the per-receiver rule

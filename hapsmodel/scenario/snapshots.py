@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hapsmodel.choices import HAPS_CLOCKS
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.gnss import peb
 from hapsmodel.gnss.ranging import InformationWeights
@@ -18,11 +19,7 @@ from hapsmodel.gnss.systems import SYSTEMS, reference_system
 from hapsmodel.scenario.sources import source_geometry
 from hapsmodel.validation import one_of
 
-HAPS_CLOCKS = ("gps", "own")
-"""Time scales of the HAPS: the reference system's (GPS), or a clock of their own."""
-
 __all__ = [
-    "HAPS_CLOCKS",
     "reduced_terms",
     "satellite_fim",
     "satellite_only_peb_per_epoch",
