@@ -35,6 +35,7 @@ environmental selection) and ``variation_s`` (mating, crossover, mutation, repai
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -73,6 +74,9 @@ __all__ = [
     "solve",
     "solver_options",
 ]
+
+_LOG = logging.getLogger(__name__)
+"""Per-step debug messages (``hapsmodel solve -v``)."""
 
 DEFAULT_SOLVERS: tuple[str, ...] = ("asdnsga2", "nsga3", "mopso")
 """The metaheuristics ``hapsmodel solve`` runs by default."""
@@ -214,6 +218,11 @@ def history_entry(solver: Solver, elapsed_s: float) -> dict[str, Any]:
             elite_meets_threshold=elite.meets_threshold,
         )
         entry.update(solver.problem.elite_details(X[elite.index], elite.count))
+    _LOG.debug(
+        "%s step %d: %d evaluations, %.2f s; elite %s",
+        solver.name, solver.generation, solver.n_evaluations, elapsed_s,
+        "none" if elite is None else f"{elite.count} HAPS {elite.objective_m:.3f} m",
+    )  # fmt: skip
     return entry
 
 

@@ -17,6 +17,7 @@ from hapsmodel.cli.common import (
     executor_from_options,
     executor_options,
     stderr_console,
+    verbosity_options,
 )
 from hapsmodel.exceptions import HapsmodelError, InvalidInputError
 from hapsmodel.executor import Executor
@@ -257,6 +258,7 @@ def _run_build(
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 @_with_build_options
 @executor_options
+@verbosity_options
 def build(
     spec_file: str | None,
     output: str,

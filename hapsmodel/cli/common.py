@@ -5,6 +5,7 @@ options."""
 from __future__ import annotations
 
 import json
+import logging
 import os
 import tempfile
 from collections.abc import Callable, Iterable
@@ -27,8 +28,11 @@ __all__ = [
     "executor_options",
     "grid_options",
     "grid_values",
+    "note",
     "same_file",
     "stderr_console",
+    "verbosity_options",
+    "warn",
 ]
 
 
@@ -52,9 +56,59 @@ GRID_FLAGS: tuple[tuple[str, str, Callable[[Any], Any]], ...] = (
 flag-to-option unit."""
 
 
+_VERBOSITY = {"quiet": False, "verbose": 0}
+"""What ``-q`` / ``-v`` asked for in this process (the command line runs one command)."""
+
+
+class _StderrHandler(logging.Handler):
+    """Log records as lines on the stderr of the moment (``click.echo``)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        click.echo(self.format(record), err=True)
+
+
+def _apply_verbosity() -> None:
+    """The ``hapsmodel`` loggers' level and stderr handler for the current verbosity."""
+    log = logging.getLogger("hapsmodel")
+    if not any(isinstance(h, _StderrHandler) for h in log.handlers):
+        log.addHandler(_StderrHandler())
+    quiet, verbose = _VERBOSITY["quiet"], _VERBOSITY["verbose"]
+    log.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+
+
+def _set_verbosity(ctx: click.Context, param: click.Parameter, value: Any) -> None:
+    _VERBOSITY[str(param.name)] = value
+    _apply_verbosity()
+
+
+def verbosity_options(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``-q/--quiet`` (no progress bars, warnings and errors only) and ``-v/--verbose`` (the
+    library's debug messages too) on a command."""
+    verbose = click.option(
+        "-v", "--verbose", count=True, expose_value=False, callback=_set_verbosity,
+        help="Also print the library's debug messages (per step).",
+    )  # fmt: skip
+    quiet = click.option(
+        "-q", "--quiet", is_flag=True, expose_value=False, callback=_set_verbosity,
+        help="No progress bars and no notes; warnings and errors only.",
+    )  # fmt: skip
+    return quiet(verbose(fn))
+
+
 def stderr_console() -> Console:
-    """The console progress bars draw on (stderr, so stdout stays the command's output)."""
-    return Console(stderr=True)
+    """The console progress bars draw on (stderr, so stdout stays the command's output;
+    silent under ``--quiet``)."""
+    return Console(stderr=True, quiet=bool(_VERBOSITY["quiet"]))
+
+
+def note(message: str) -> None:
+    """A note on stderr (``hapsmodel`` logger, INFO: hidden by ``--quiet``)."""
+    logging.getLogger("hapsmodel.cli").info(message)
+
+
+def warn(message: str) -> None:
+    """A warning on stderr (``hapsmodel`` logger, WARNING: shown even under ``--quiet``)."""
+    logging.getLogger("hapsmodel.cli").warning(f"warning: {message}")
 
 
 def same_file(a: Path | str, b: Path | str) -> bool:

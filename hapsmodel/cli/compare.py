@@ -12,7 +12,7 @@ from typing import Any
 
 import click
 
-from hapsmodel.cli.common import executor_options, grid_options
+from hapsmodel.cli.common import executor_options, grid_options, verbosity_options
 from hapsmodel.cli.compare_options import DTH_SYNTAX, option_values, split_values, thresholds
 from hapsmodel.cli.problem_options import SETTING_FLAGS, setting_options
 from hapsmodel.cli.solve import DEFAULT_SOLVERS_TEXT
@@ -76,6 +76,7 @@ __all__ = ["compare"]
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @executor_options
+@verbosity_options
 def compare(scenario_files: tuple[str, ...], output: str, as_json: bool, **given: Any) -> None:
     """Compare solvers over scenarios, problem settings, thresholds and seeds.
 

@@ -29,6 +29,7 @@ from hapsmodel.cli.common import (
     grid_values,
     same_file,
     stderr_console,
+    warn,
 )
 from hapsmodel.cli.compare_options import DTH_SYNTAX
 from hapsmodel.cli.dry_run import NOTHING_RUN, cells_text, problem_text
@@ -188,7 +189,7 @@ def _execute(matrix: _Matrix, executor: Executor) -> list[CellOutcome]:
         p = pending[index]
         if isinstance(outcome, JobFailure):
             p.error = str(outcome)
-            click.echo(f"cell {p.cell.stem} failed: {outcome}", err=True)
+            warn(f"cell {p.cell.stem} failed: {outcome}")
         else:
             write_results(p.path, {p.job.solver: outcome}, p.scenario_path, p.problem)
             p.done = outcome

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from hapsmodel.cli.common import echo_summary
+from hapsmodel.cli.common import echo_summary, verbosity_options
 from hapsmodel.cli.problem_options import setting_options, settings_given
 
 __all__ = ["evaluate"]
@@ -54,6 +54,7 @@ def _parse_haps(
     help="Half-width of the vertical band of the drift.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@verbosity_options
 def evaluate(
     scenario_file: str,
     haps: list[tuple[float, float, float]],

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from hapsmodel.cli.common import check_output, check_writable_folder
+from hapsmodel.cli.common import check_output, check_writable_folder, verbosity_options, warn
 
 if TYPE_CHECKING:
     from hapsmodel.exports.plan import ExportPlan
@@ -61,6 +61,7 @@ FORMAT_NAMES = ("geojson", "kml", "czml", "csv")
 )
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@verbosity_options
 def export(
     result_file: str,
     fmt: str | None,
@@ -92,7 +93,7 @@ def export(
     check_writable_folder(out)
     warning = check_scenario_sha(scenario_path, run.scenario_sha256, force, "export")
     if warning:
-        click.echo(f"warning: {warning}", err=True)
+        warn(warning)
     plan = build_plan(run, Scenario.load(scenario_path), solver, counts, all_counts)
     write_export(plan, out, fmt)
     if as_json:

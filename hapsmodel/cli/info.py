@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from hapsmodel.cli.common import echo_summary
+from hapsmodel.cli.common import echo_summary, verbosity_options
 from hapsmodel.exceptions import DataFileError
 
 __all__ = ["info"]
@@ -15,6 +15,7 @@ __all__ = ["info"]
 @click.command()
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@verbosity_options
 def info(file: str, as_json: bool) -> None:
     """Summarize a scenario (or result) file."""
     # imported here, so `hapsmodel info --help` starts without the numerical stack

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from hapsmodel.cli.common import verbosity_options, warn
 from hapsmodel.exceptions import InvalidInputError
 
 __all__ = ["report"]
@@ -41,6 +42,7 @@ def _counts(_ctx: click.Context, _param: click.Parameter, value: str | None) -> 
               help="HAPS counts of the convergence and day figures (default: the fewest, the "
               "elite's and the most on the fronts).")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@verbosity_options
 def report(
     inputs: tuple[str, ...],
     output: Path,
@@ -55,7 +57,7 @@ def report(
 
     outcome = make_report(list(inputs), output, scenario, force, counts)
     for warning in outcome.warnings:
-        click.echo(f"warning: {warning}", err=True)
+        warn(warning)
     pngs = [p for p in outcome.files if p.suffix == ".png"]
     if as_json:
         click.echo(json.dumps({

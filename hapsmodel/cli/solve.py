@@ -11,7 +11,7 @@ from typing import Any
 
 import click
 
-from hapsmodel.cli.common import executor_options, grid_options
+from hapsmodel.cli.common import executor_options, grid_options, verbosity_options
 from hapsmodel.cli.problem_options import setting_options
 
 __all__ = ["DEFAULT_SOLVERS_TEXT", "solve"]
@@ -86,6 +86,7 @@ kept equal by a test)."""
     help="Print the summary (the recommended plan first) as one JSON object on stdout.",
 )
 @executor_options
+@verbosity_options
 def solve(
     scenario_file: str,
     output: str | None,

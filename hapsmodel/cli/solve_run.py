@@ -29,6 +29,7 @@ from hapsmodel.cli.common import (
     echo_summary,
     executor_from_options,
     grid_values,
+    note,
     stderr_console,
 )
 from hapsmodel.cli.dry_run import NOTHING_RUN, budget_text, problem_text
@@ -287,12 +288,12 @@ def _warm_start(plan: _Plan) -> Any:
     solved here first (``--warm-start sdp``), or None."""
     if plan.warm_start is None:
         return None
-    click.echo("warm start: solving the SDP relaxation for every count ...", err=True)
+    note("warm start: solving the SDP relaxation for every count ...")
     seed = next(iter(plan.options.values())).seed
     options = warm_start_options({}, seed)
     result = run(plan.problem, [plan.warm_start], {plan.warm_start: options})[plan.warm_start]
     peb = ", ".join(f"{c.count}: {c.avg_peb_m:.2f} m" for c in result.pareto)
-    click.echo(f"warm start: sdp configurations (average PEB) {peb}", err=True)
+    note(f"warm start: sdp configurations (average PEB) {peb}")
     return result
 
 
