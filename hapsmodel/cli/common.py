@@ -106,9 +106,10 @@ def note(message: str) -> None:
     logging.getLogger("hapsmodel.cli").info(message)
 
 
-def warn(message: str) -> None:
-    """A warning on stderr (``hapsmodel`` logger, WARNING: shown even under ``--quiet``)."""
-    logging.getLogger("hapsmodel.cli").warning(f"warning: {message}")
+def warn(message: str, label: str = "warning: ") -> None:
+    """A warning on stderr (``hapsmodel`` logger, WARNING: shown even under ``--quiet``),
+    after ``label``."""
+    logging.getLogger("hapsmodel.cli").warning(f"{label}{message}")
 
 
 def same_file(a: Path | str, b: Path | str) -> bool:

@@ -189,7 +189,7 @@ def _execute(matrix: _Matrix, executor: Executor) -> list[CellOutcome]:
         p = pending[index]
         if isinstance(outcome, JobFailure):
             p.error = str(outcome)
-            warn(f"cell {p.cell.stem} failed: {outcome}")
+            warn(f"cell {p.cell.stem} failed: {outcome}", label="")
         else:
             write_results(p.path, {p.job.solver: outcome}, p.scenario_path, p.problem)
             p.done = outcome
