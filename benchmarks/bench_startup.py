@@ -2,12 +2,12 @@
 
 Everything runs in fresh subprocesses of this interpreter, from the repository root:
 
-* **start-up** - median wall time of ``python -m hapsmodel --version``, ``--help``, a command
-  that fails on bad input (``solve nosuch.h5``), ``python -c "import hapsmodel"`` and, as
-  floors, ``python -c pass`` and ``python -c "import numba"``; then one
-  ``python -X importtime -m hapsmodel --version``, summarized per third-party package
-  (cumulative time of its first import, its own modules' time, and the hapsmodel file and line
-  that imports it);
+* **start-up** - median wall time of ``python -m hapsmodel --version``, ``--help``,
+  ``solve --help``, commands that fail on bad input (``solve nosuch.h5``, ``info nosuch.h5``),
+  ``python -c "import hapsmodel"`` and, as floors, ``python -c pass`` and
+  ``python -c "import numba"``; then one ``python -X importtime -m hapsmodel --version`` and
+  one of ``solve nosuch.h5``, summarized per third-party package (cumulative time of its first
+  import, its own modules' time, and the hapsmodel file and line that imports it);
 * **cold / warm solve** - a small ``hapsmodel solve scenarios/demo.h5 --generations N
   --pop-size P`` with a fresh, empty ``NUMBA_CACHE_DIR`` in a temporary folder (cold: every
   kernel compiles) and again with the same cache (warm: kernels load from it), and their ratio;
@@ -26,6 +26,7 @@ Run from the repository root: ``python -m benchmarks.bench_startup`` (``--profil
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import re
@@ -84,8 +85,11 @@ def startup(runs: int, env: dict[str, str]) -> dict[str, float]:
         ('python -c "import hapsmodel"', [py, "-c", "import hapsmodel"], 0),
         ("python -m hapsmodel --version", [py, "-m", "hapsmodel", "--version"], 0),
         ("python -m hapsmodel --help", [py, "-m", "hapsmodel", "--help"], 0),
+        ("python -m hapsmodel solve --help", [py, "-m", "hapsmodel", "solve", "--help"], 0),
         ("python -m hapsmodel solve nosuch.h5 (bad input)", [py, "-m", "hapsmodel", "solve",
                                                               "nosuch.h5"], 2),
+        ("python -m hapsmodel info nosuch.h5 (bad input)", [py, "-m", "hapsmodel", "info",
+                                                             "nosuch.h5"], 2),
     ]  # fmt: skip
     medians = {}
     print(f"start-up, median of {runs} fresh process(es) (goal < {_GOAL_S:.0f} s without kernels):")
@@ -151,9 +155,9 @@ def _import_line(importer: str, package: str) -> str:
     return str(path.relative_to(REPO))
 
 
-def import_breakdown(env: dict[str, str], top: int) -> None:
-    """One ``python -X importtime -m hapsmodel --version``, summarized."""
-    *_, err = _checked([sys.executable, "-X", "importtime", "-m", "hapsmodel", "--version"], env)
+def import_breakdown(env: dict[str, str], top: int, argv: list[str], code: int) -> None:
+    """One ``python -X importtime -m hapsmodel ARGV``, summarized."""
+    *_, err = _checked([sys.executable, "-X", "importtime", "-m", "hapsmodel", *argv], env, code)
     rows = _parse_importtime(err)
     total = sum(r["self"] for r in rows)
     own: dict[str, float] = defaultdict(float)
@@ -165,18 +169,18 @@ def import_breakdown(env: dict[str, str], top: int) -> None:
         parent = rows[r["parent"]]["name"] if r["parent"] is not None else None
         if package == "hapsmodel" or (parent is not None and parent.split(".")[0] == package):
             continue
-        if parent is not None and not parent.startswith("hapsmodel"):
-            continue  # pulled in by another third-party package: inside that one's time
+        if parent is None or not parent.startswith("hapsmodel"):
+            continue  # interpreter start-up, or pulled in by another third-party package
         entry = entries.setdefault(package, {"cum": 0.0, "first": (r["name"], parent)})
         entry["cum"] += r["cum"]
     print(
-        f"import time (python -X importtime -m hapsmodel --version): {total:.3f} s of module "
-        f"execution, {own['hapsmodel']:.3f} s in hapsmodel's own modules"
+        f"import time (python -X importtime -m hapsmodel {' '.join(argv)}): {total:.3f} s of "
+        f"module execution, {own['hapsmodel']:.3f} s in hapsmodel's own modules"
     )
     print(f"  {'package':<16}{'cumulative':>11}{'own':>8}   first imported by")
     for package, entry in sorted(entries.items(), key=lambda kv: -kv[1]["cum"])[:top]:
         module, parent = entry["first"]
-        where = _import_line(parent, package) if parent else "(interpreter start-up)"
+        where = _import_line(parent, package)
         print(f"  {package:<16}{entry['cum']:10.3f}s{own[package]:7.3f}s   {where} ({module})")
     print("  hapsmodel modules with the largest cumulative import time:")
     ranked = sorted((r for r in rows if r["name"].startswith("hapsmodel")), key=lambda r: -r["cum"])
@@ -315,6 +319,31 @@ def _rel(where: str) -> str:
         return where
 
 
+def _parallel_kernels() -> list[tuple[str, str]]:
+    """(module.function, file:decorator line) of every ``@numba.njit(parallel=True)`` kernel
+    in ``hapsmodel/`` and ``solvers/``, read from the source (loaded or not)."""
+    found = []
+    for root, package in (
+        (REPO / "hapsmodel", "hapsmodel"),
+        (REPO / "solvers", "hapsmodel.solvers"),
+    ):
+        for path in sorted(root.rglob("*.py")):
+            parts = path.relative_to(root).with_suffix("").parts
+            module = ".".join([package, *(parts[:-1] if parts[-1] == "__init__" else parts)])
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if not isinstance(node, ast.FunctionDef):
+                    continue
+                for deco in node.decorator_list:
+                    parallel = isinstance(deco, ast.Call) and any(
+                        k.arg == "parallel" and getattr(k.value, "value", None) is True
+                        for k in deco.keywords
+                    )
+                    if parallel:
+                        where = f"{path.relative_to(REPO)}:{deco.lineno}"
+                        found.append((f"{module}.{node.name}", where))
+    return found
+
+
 def _category(name: str) -> str:
     if name.startswith("hapsmodel"):
         return "kernels"
@@ -377,7 +406,8 @@ def profile_report(result: dict[str, Any], top: int) -> None:
         f"    columns: own+callees = hapsmodel kernels' own typing + codegen; numba lib = numba's "
         f"overload helpers (sorting, np.empty, ...) {totals['library']:.2f} s; msgs = the "
         f"error-message helpers numba compiles for every array slice assignment (shape "
-        f"context: str/int formatting, join) {totals['messages']:.2f} s"
+        f"context: str/int formatting, join) {totals['messages']:.2f} s; warm s = its cache load "
+        f"in the warm run (the first load also starts numba's code generator)"
     )
     per_kernel: dict[str, dict[str, Any]] = {}
     for r in recs:
@@ -408,12 +438,12 @@ def profile_report(result: dict[str, Any], top: int) -> None:
                     f"{v[0]:.2f} s" for n, v in worst)
     )  # fmt: skip
     kernels = cold["kernels"]
-    parallel = sorted(n for n, k in kernels.items() if k["parallel"])
-    print(f"  kernels with parallel=True ({len(parallel)} of {len(kernels)} loaded dispatchers):")
-    for name in parallel:
+    parallel = _parallel_kernels()
+    print(f"  kernels with parallel=True in the source ({len(parallel)}):")
+    for name, where in parallel:
         e = roots.get(name)
         used = f"cold compile {e['incl']:.2f} s" if e else "not compiled by this solve"
-        print(f"    {_short(name)} ({_rel(kernels[name]['where'])}): {used}")
+        print(f"    {_short(name)} ({where}): {used}")
     uncached = sorted(
         n for n, k in kernels.items() if k["cache"] == "NullCache" and not k["inline"]
     )
@@ -485,7 +515,8 @@ def main() -> None:
         tmp = Path(name)
         env = _env(Path(tempfile.mkdtemp(prefix="numba_cache_", dir=tmp)))
         startup(args.runs, env)
-        import_breakdown(env, args.top)
+        import_breakdown(env, args.top, ["--version"], 0)
+        import_breakdown(env, args.top, ["solve", "nosuch.h5"], 2)
         solves = [("small solve", ["--generations", str(args.generations),
                                    "--pop-size", str(args.pop_size)])]  # fmt: skip
         if args.readme:

@@ -30,6 +30,7 @@ SMOKE = [
      r"projected exhaustive run, mixed precision .* min"),
     ("bench_shards", ["--repeats", "1"], r"speed-up \d+\.\d+x"),
     ("bench_sdp", ["--receivers", "8"], r"total \d+\.\d s for every count"),
+    ("bench_startup", ["--smoke"], r"cold / warm: \d+\.\d+x"),
 ]  # fmt: skip
 
 
