@@ -79,3 +79,28 @@ def test_the_export_formats_of_the_help_are_the_writers() -> None:
     from hapsmodel.exports import FORMATS
 
     assert FORMAT_NAMES == tuple(FORMATS)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["solve", "nosuch.h5"], "scenario file nosuch.h5 does not exist"),
+        (["evaluate", "nosuch.h5"], "scenario file nosuch.h5 does not exist"),
+        (["export", "nosuch.h5"], "result file nosuch.h5 does not exist"),
+    ],
+)
+def test_a_missing_input_is_refused_before_the_numerical_stack(args: list, message: str) -> None:
+    setup = RUN_CLI.format(args=repr(args))
+    assert _heavy_after(setup) == ""
+    done = subprocess.run([sys.executable, "-m", "hapsmodel", *args], capture_output=True,
+                          text=True, timeout=120, cwd=REPO)  # fmt: skip
+    assert done.returncode == 2 and message in done.stderr
+
+
+def test_the_input_texts_are_the_file_types() -> None:
+    from hapsmodel.files.paths import RESULT_INPUT, SCENARIO_INPUT
+    from hapsmodel.files.result_file import RESULT_FILE
+    from hapsmodel.files.scenario_file import SCENARIO_FILE
+
+    assert SCENARIO_INPUT == (SCENARIO_FILE.label, SCENARIO_FILE.remake)
+    assert RESULT_INPUT == (RESULT_FILE.label, RESULT_FILE.remake)

@@ -9,6 +9,7 @@ import click
 
 from hapsmodel.cli.common import echo_summary, verbosity_options
 from hapsmodel.cli.problem_options import setting_options, settings_given
+from hapsmodel.files.paths import SCENARIO_INPUT, check_present
 
 __all__ = ["evaluate"]
 
@@ -70,6 +71,7 @@ def evaluate(
     """
     # imported here, so `hapsmodel evaluate --help` starts without the numerical stack
 
+    check_present(Path(scenario_file), *SCENARIO_INPUT)  # before the numerical stack loads
     # imported here, so `hapsmodel evaluate --help` starts without the numerical stack
     from hapsmodel.model.objective.robust import Drift
     from hapsmodel.model.problem_settings import ProblemSettings

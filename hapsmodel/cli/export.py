@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from hapsmodel.cli.common import check_output, check_writable_folder, verbosity_options, warn
+from hapsmodel.files.paths import RESULT_INPUT, check_present
 
 if TYPE_CHECKING:
     from hapsmodel.exports.plan import ExportPlan
@@ -77,6 +78,7 @@ def export(
     """Export HAPS positions, ROI receivers coloured by PEB and the region center for QGIS
     (geojson), Google Earth (kml), Cesium (czml) or a spreadsheet (csv)."""
     result_path = Path(result_file)
+    check_present(Path(result_file), *RESULT_INPUT)  # before the numerical stack loads
     # imported here, so `hapsmodel export --help` starts without the numerical stack
     from hapsmodel.exports import FORMATS, build_plan, format_for, write_export
     from hapsmodel.results.result import read_results

@@ -7,12 +7,14 @@ start without the numerical stack).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import click
 
 from hapsmodel.cli.common import executor_options, grid_options, verbosity_options
 from hapsmodel.cli.problem_options import setting_options
+from hapsmodel.files.paths import RESULT_INPUT, SCENARIO_INPUT, check_present
 
 __all__ = ["DEFAULT_SOLVERS_TEXT", "solve"]
 
@@ -102,6 +104,9 @@ def solve(
     per HAPS count) and each solver's elite are printed. Ctrl-C saves the run; --resume
     continues it.
     """
+    check_present(Path(scenario_file), *SCENARIO_INPUT)  # before the numerical stack loads
+    if resume is not None:
+        check_present(Path(resume), *RESULT_INPUT)
     from hapsmodel.cli.solve_run import run_solve
 
     run_solve(scenario_file, output, resume, overwrite, as_json, given)

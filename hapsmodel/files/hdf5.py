@@ -28,6 +28,7 @@ import numpy as np
 
 from hapsmodel._version import __version__
 from hapsmodel.exceptions import DataFileError
+from hapsmodel.files.paths import check_present
 
 __all__ = [
     "KIND_PREFIX",
@@ -267,17 +268,7 @@ def _opened(path: Path, label: str, remake: str) -> Iterator[h5py.File]:
 
 
 def _check_readable(path: Path, label: str, remake: str) -> None:
-    if not path.exists():
-        raise DataFileError(f"{label} {path} does not exist; check the path, or {remake}")
-    if path.is_dir():
-        raise DataFileError(f"{label} {path} is a directory; pass the path of the .h5 file")
-    try:
-        with path.open("rb"):
-            pass
-    except OSError as err:
-        raise DataFileError(
-            f"{label} {path} cannot be read ({err.strerror}); check its permissions"
-        ) from None
+    check_present(path, label, remake)
     if not h5py.is_hdf5(path):
         raise DataFileError(
             f"{label} {path} is not an HDF5 file (no HDF5 signature; "
