@@ -56,7 +56,9 @@ def _child(argv: list[str], log: str) -> None:
 @pytest.fixture(scope="module")
 def forkserver() -> ForkServerContext:
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["hapsmodel.cli"])
+    # the command's modules are imported on first use: preload them, so a child starts
+    # building at once and the kill moments fall in the build, not in its imports
+    context.set_forkserver_preload(["hapsmodel.cli", "hapsmodel.cli.build"])
     return context
 
 
