@@ -20,7 +20,8 @@ import pytest
 
 import hapsmodel as hm
 from hapsmodel.cli import main
-from hapsmodel.results.plan import latitude_text, longitude_text, recommended_plan
+from hapsmodel.display import latitude_text, longitude_text
+from hapsmodel.results.plan import recommended_plan
 
 DEMO_H5 = Path(__file__).resolve().parents[1] / "scenarios" / "demo.h5"
 SOLVE = ["--generations", "6", "--pop-size", "16", "--seed", "2", "--n-max", "6"]

@@ -115,7 +115,7 @@ def export(
 def _written(plan: ExportPlan, out: Path, fmt: str) -> dict[str, Any]:
     """What ``--json`` prints: the file, and each exported member's HAPS as a planner reads
     them."""
-    from hapsmodel.results.plan import latitude_text, longitude_text
+    from hapsmodel.display import latitude_text, longitude_text
 
     return {
         "kind": "export",

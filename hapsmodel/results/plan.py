@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from geographiclib.geodesic import Geodesic
 
+from hapsmodel.display import latitude_text, longitude_text
 from hapsmodel.gnss import geodesy
 from hapsmodel.model.population import pick_elite
 from hapsmodel.model.problem_settings import ProblemSettings
@@ -29,23 +30,10 @@ from hapsmodel.results.result import Configuration, Result, ResultFile
 __all__ = [
     "HapsPlacement",
     "Plan",
-    "latitude_text",
-    "longitude_text",
     "plan_of",
     "recommended_plan",
     "stated_plan",
 ]
-
-
-def latitude_text(lat_deg: float) -> str:
-    """``40.712345 N`` / ``33.868820 S``."""
-    return f"{abs(lat_deg):.6f} {'N' if lat_deg >= 0 else 'S'}"
-
-
-def longitude_text(lon_deg: float) -> str:
-    """``74.009383 W`` / ``139.700500 E``."""
-    lon = (lon_deg + 180.0) % 360.0 - 180.0
-    return f"{abs(lon):.6f} {'E' if lon >= 0 else 'W'}"
 
 
 @dataclass(frozen=True)

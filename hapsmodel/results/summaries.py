@@ -12,12 +12,13 @@ from typing import Any
 
 import numpy as np
 
+from hapsmodel.display import latitude_text, longitude_text
 from hapsmodel.exceptions import InvalidInputError
 from hapsmodel.model.day import day_comparison
 from hapsmodel.model.objective.robust import Drift, ObjectiveSpec
 from hapsmodel.model.problem import PlacementProblem
 from hapsmodel.model.problem_settings import ProblemSettings
-from hapsmodel.results.plan import latitude_text, longitude_text, recommended_plan
+from hapsmodel.results.plan import recommended_plan
 from hapsmodel.results.result import Result, ResultFile
 from hapsmodel.scenario.scenario import Scenario
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hapsmodel.display import html_table, short_repr
+from hapsmodel.display import html_table, latitude_text, longitude_text, short_repr
 from hapsmodel.files.scenario_file import read_scenario_fields, write_scenario
 from hapsmodel.files.scenario_schema import generated_receiver_ids
 from hapsmodel.gnss.ranging import ErrorPreset
@@ -145,8 +145,7 @@ class Scenario:
             ("receivers", f"{self.n_receivers} receivers, {int(self.roi.sum())} in the ROI"),
             ("epochs", f"{self.epochs_unix_s.size} epochs"),
             ("satellites", f"{len(self.sat_names)} satellites ({'+'.join(systems)})"),
-            ("centre", f"centre {abs(lat):.6f} {'N' if lat >= 0 else 'S'} "
-                       f"{abs(lon):.6f} {'E' if lon >= 0 else 'W'}"),
+            ("centre", f"centre {latitude_text(lat)} {longitude_text(lon)}"),
             ("errors", f"{self.errors.name} errors"),
         ]  # fmt: skip
 
