@@ -79,11 +79,8 @@ class ProblemSettings:
     def __post_init__(self) -> None:
         for name in ("n_min", "n_max"):
             object.__setattr__(self, name, _count(name, getattr(self, name)))
-        if self.n_min is not None and self.n_max is not None and self.n_min > self.n_max:
-            raise InvalidInputError(
-                f"the HAPS count bounds must satisfy 1 <= n_min <= n_max, got n_min="
-                f"{self.n_min}, n_max={self.n_max}; give n_min <= n_max"
-            )
+        if self.n_min is not None and self.n_max is not None:
+            _check_bounds(self.n_min, self.n_max)
         if self.errors is not None and not isinstance(self.errors, str | ErrorPreset):
             raise InvalidInputError(
                 f"errors must be a preset name or a hapsmodel ErrorPreset, got {self.errors!r}"
@@ -124,11 +121,7 @@ class ProblemSettings:
         s = scenario.settings
         n_min = max(self.fewest_haps, int(s.n_min)) if self.n_min is None else self.n_min
         n_max = int(s.n_max) if self.n_max is None else self.n_max
-        if not 1 <= n_min <= n_max:
-            raise InvalidInputError(
-                f"the HAPS count bounds must satisfy 1 <= n_min <= n_max, got n_min={n_min}, "
-                f"n_max={n_max}; give n_min <= n_max"
-            )
+        _check_bounds(n_min, n_max)
         errors = self.errors
         errors = scenario.errors if errors is None else preset(errors) if isinstance(
             errors, str) else errors  # fmt: skip
@@ -241,6 +234,15 @@ class ProblemSettings:
         if isinstance(other.errors, str) and isinstance(self.errors, ErrorPreset):
             theirs["errors"] = preset(other.errors).to_dict()
         return [name for name in names if plain[name] != theirs[name]]
+
+
+def _check_bounds(n_min: int, n_max: int) -> None:
+    """Refuse count bounds outside ``1 <= n_min <= n_max``."""
+    if not 1 <= n_min <= n_max:
+        raise InvalidInputError(
+            f"the HAPS count bounds must satisfy 1 <= n_min <= n_max, got n_min={n_min}, "
+            f"n_max={n_max}; give n_min <= n_max"
+        )
 
 
 def _count(name: str, value: Any) -> int | None:
